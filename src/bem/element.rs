@@ -1,0 +1,159 @@
+//! The single-layer integral of the regularized Stokeslet over one curved quadratic element
+//! (SPEC §8): ∫_e S_ε(x − ξ) N_k(ξ) dS_ξ for the six shape functions N_k.
+//!
+//! Three regimes, chosen per target and element:
+//! - the target is a node of the element: Duffy transformation about that node (the 1/r
+//!   singularity cancels) with tensor Gauss–Legendre;
+//! - the target is within `near_factor` element radii of the element's centroid: globally
+//!   adaptive subdivision with an error estimate (ADSIMP-like, degree 5), to `tolerance`;
+//! - otherwise: Radon's 7-point degree-5 rule.
+//!
+//! On singular elements the Duffy rule does not resolve the regularization length ε ≪ h; it
+//! integrates the ε → 0 limit, whose difference from the regularized integral is O(ε/h)
+//! relative to the element's own contribution (5·10⁻⁴ at the paper's ε_S = 4·10⁻⁵ μm and
+//! h ≈ 0.08 μm, and far less in any velocity). The adaptive regime resolves ε whenever it
+//! matters to the tolerance.
+
+use glam::DVec3;
+
+use crate::kernel::cortez2005::{sym_mul, sym_tensor};
+use crate::mesh::{ElementGeom, Mesh};
+use crate::quadrature::adaptive::integrate;
+use crate::quadrature::singular::DuffyRules;
+use crate::quadrature::{AdaptiveScratch, QuadParams, RADON7};
+
+/// Per-element influence: for each local node k, the symmetric tensor ∫ 8πμ S_ε N_k dS,
+/// flattened as 6·k + component.
+pub type Influence = [f64; 36];
+
+const REF_TRI: [[f64; 2]; 3] = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+
+/// A mesh prepared for quadrature: element geometries, centroids and radii, rules.
+#[derive(Clone, Debug)]
+pub struct Surface {
+    pub mesh: Mesh,
+    pub geoms: Vec<ElementGeom>,
+    pub centres: Vec<DVec3>,
+    pub radii: Vec<f64>,
+    pub params: QuadParams,
+    pub duffy: DuffyRules,
+}
+
+/// Scratch space for one thread.
+#[derive(Default)]
+pub struct Scratch {
+    pub matrix: AdaptiveScratch<36>,
+    pub vector: AdaptiveScratch<3>,
+}
+
+impl Surface {
+    pub fn new(mesh: Mesh, params: QuadParams) -> Self {
+        let geoms: Vec<ElementGeom> = (0..mesh.elements.len()).map(|e| mesh.element(e)).collect();
+        let (centres, radii) = geoms.iter().map(|g| g.centre_radius()).unzip();
+        Surface {
+            mesh,
+            geoms,
+            centres,
+            radii,
+            duffy: DuffyRules::new(params.singular_order),
+            params,
+        }
+    }
+
+    #[inline]
+    fn is_near(&self, x: DVec3, e: usize) -> bool {
+        (x - self.centres[e]).length() < self.params.near_factor * self.radii[e]
+    }
+
+    /// ∫_e 8πμ S_ε(x − ξ) N_k dS for k = 0..6. `local` is Some(k) when x is node k of e.
+    pub fn influence(
+        &self,
+        x: DVec3,
+        e: usize,
+        local: Option<usize>,
+        eps2: f64,
+        scratch: &mut Scratch,
+    ) -> Influence {
+        let g = &self.geoms[e];
+        let integrand = |s: f64, t: f64| -> Influence {
+            let (p, n, j) = g.eval(s, t);
+            let st = sym_tensor(x - p, eps2);
+            let mut out = [0.0; 36];
+            for k in 0..6 {
+                let nk = n[k] * j;
+                for c in 0..6 {
+                    out[6 * k + c] = nk * st[c];
+                }
+            }
+            out
+        };
+        if let Some(k) = local {
+            let rule = &self.duffy.by_node[k];
+            let mut acc = [0.0; 36];
+            for (p, w) in rule.points.iter().zip(&rule.weights) {
+                let v = integrand(p[0], p[1]);
+                for c in 0..36 {
+                    acc[c] += w * v[c];
+                }
+            }
+            acc
+        } else if self.is_near(x, e) {
+            integrate(
+                REF_TRI,
+                integrand,
+                self.params.tolerance,
+                0.0,
+                self.params.max_regions,
+                &mut scratch.matrix,
+            )
+            .0
+        } else {
+            let mut acc = [0.0; 36];
+            for p in RADON7.iter() {
+                let v = integrand(p[0], p[1]);
+                for c in 0..36 {
+                    acc[c] += p[2] * v[c];
+                }
+            }
+            acc
+        }
+    }
+
+    /// ∫_e 8πμ S_ε(x − ξ) f(ξ) dS with f = Σ_k N_k f_k, for a target that is not a node.
+    pub fn element_velocity(
+        &self,
+        x: DVec3,
+        e: usize,
+        density: &[DVec3; 6],
+        eps2: f64,
+        scratch: &mut Scratch,
+    ) -> DVec3 {
+        let g = &self.geoms[e];
+        let integrand = |s: f64, t: f64| -> [f64; 3] {
+            let (p, n, j) = g.eval(s, t);
+            let mut f = DVec3::ZERO;
+            for k in 0..6 {
+                f += density[k] * n[k];
+            }
+            let u = sym_mul(&sym_tensor(x - p, eps2), f) * j;
+            [u.x, u.y, u.z]
+        };
+        if self.is_near(x, e) {
+            let (v, _) = integrate(
+                REF_TRI,
+                integrand,
+                self.params.tolerance,
+                0.0,
+                self.params.max_regions,
+                &mut scratch.vector,
+            );
+            DVec3::from_array(v)
+        } else {
+            let mut acc = DVec3::ZERO;
+            for p in RADON7.iter() {
+                acc += DVec3::from_array(integrand(p[0], p[1])) * p[2];
+            }
+            acc
+        }
+    }
+}

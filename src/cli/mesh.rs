@@ -1,0 +1,37 @@
+use std::path::PathBuf;
+
+use swimnet::config::LoadedConfig;
+use swimnet::mesh::vtk;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A TOML config (default: the built-in one).
+    pub config: Option<PathBuf>,
+    /// Write the swimmer's mesh (body and flagellum) to this VTK file.
+    #[arg(long, value_name = "FILE")]
+    pub vtk: PathBuf,
+}
+
+pub fn run(a: Args) -> swimnet::Result<()> {
+    let cfg = LoadedConfig::load(a.config.as_deref())?;
+    let (body, flag) = swimnet::swimmer::meshes(&cfg)?;
+    let mut mesh = body.clone();
+    mesh.append(&flag);
+    let mut grid = vtk::mesh_grid(&mesh, "swimnet swimmer");
+    let part: Vec<f64> = (0..mesh.elements.len())
+        .map(|e| if e < body.elements.len() { 0.0 } else { 1.0 })
+        .collect();
+    grid.cell_data.push(vtk::Field::Scalar("part", part));
+    grid.write(&a.vtk)?;
+    println!(
+        "wrote {} ({} nodes, {} elements: body {} / {}, flagellum {} / {})",
+        a.vtk.display(),
+        mesh.nodes.len(),
+        mesh.elements.len(),
+        body.nodes.len(),
+        body.elements.len(),
+        flag.nodes.len(),
+        flag.elements.len()
+    );
+    Ok(())
+}

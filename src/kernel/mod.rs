@@ -1,0 +1,5 @@
+//! The regularized Stokeslet (SPEC §2).
+
+pub mod cortez2005;
+
+pub use cortez2005::{apply, sym_tensor, SymTensor};

@@ -1,0 +1,18 @@
+//! swimnet: a bacterium-like helical microswimmer swimming into, through and out of a discrete
+//! viscoelastic network, after Schuech, Cortez & Fauci, Fluids 7 (2022) 257. The model is
+//! specified in SPEC.md (restated in docs/model.md); units are μm, s and fN throughout.
+//!
+//! Data flow: [`config`] → geometry ([`mesh`]) → precompute ([`bem`]: blocks, factorizations)
+//! → evaluation ([`backend`]) → outputs ([`output`]).
+
+pub mod backend;
+pub mod bem;
+pub mod config;
+pub mod error;
+pub mod kernel;
+pub mod mesh;
+pub mod output;
+pub mod quadrature;
+pub mod swimmer;
+
+pub use error::{Error, Result};

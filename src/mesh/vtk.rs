@@ -1,0 +1,104 @@
+//! Legacy ASCII VTK unstructured grids, which ParaView opens directly. Quadratic triangles are
+//! VTK cell type 22 (node order as Gmsh's), links are type 3 (lines).
+
+use glam::DVec3;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::Mesh;
+use crate::error::Result;
+
+pub const VTK_LINE: u8 = 3;
+pub const VTK_QUADRATIC_TRIANGLE: u8 = 22;
+
+/// Data attached to points or cells.
+pub enum Field<'a> {
+    Scalar(&'a str, Vec<f64>),
+    Vector(&'a str, Vec<DVec3>),
+}
+
+/// One grid: points, cells (type and node indices) and data.
+pub struct Grid<'a> {
+    pub title: &'a str,
+    pub points: &'a [DVec3],
+    pub cells: Vec<(u8, Vec<usize>)>,
+    pub point_data: Vec<Field<'a>>,
+    pub cell_data: Vec<Field<'a>>,
+}
+
+fn write_fields(s: &mut String, fields: &[Field]) {
+    for f in fields {
+        match f {
+            Field::Scalar(name, v) => {
+                let _ = writeln!(s, "SCALARS {name} double 1\nLOOKUP_TABLE default");
+                for x in v {
+                    let _ = writeln!(s, "{x:.9e}");
+                }
+            }
+            Field::Vector(name, v) => {
+                let _ = writeln!(s, "VECTORS {name} double");
+                for x in v {
+                    let _ = writeln!(s, "{:.9e} {:.9e} {:.9e}", x.x, x.y, x.z);
+                }
+            }
+        }
+    }
+}
+
+impl Grid<'_> {
+    pub fn to_string_vtk(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "# vtk DataFile Version 3.0\n{}\nASCII\nDATASET UNSTRUCTURED_GRID", self.title);
+        let _ = writeln!(s, "POINTS {} double", self.points.len());
+        for p in self.points {
+            let _ = writeln!(s, "{:.12e} {:.12e} {:.12e}", p.x, p.y, p.z);
+        }
+        let size: usize = self.cells.iter().map(|c| c.1.len() + 1).sum();
+        let _ = writeln!(s, "CELLS {} {}", self.cells.len(), size);
+        for (_, c) in &self.cells {
+            let _ = write!(s, "{}", c.len());
+            for k in c {
+                let _ = write!(s, " {k}");
+            }
+            s.push('\n');
+        }
+        let _ = writeln!(s, "CELL_TYPES {}", self.cells.len());
+        for (t, _) in &self.cells {
+            let _ = writeln!(s, "{t}");
+        }
+        if !self.point_data.is_empty() {
+            let _ = writeln!(s, "POINT_DATA {}", self.points.len());
+            write_fields(&mut s, &self.point_data);
+        }
+        if !self.cell_data.is_empty() {
+            let _ = writeln!(s, "CELL_DATA {}", self.cells.len());
+            write_fields(&mut s, &self.cell_data);
+        }
+        s
+    }
+
+    /// Write atomically (temporary file, then rename).
+    pub fn write(&self, path: &Path) -> Result<()> {
+        crate::output::write_atomic(path, self.to_string_vtk().as_bytes())
+    }
+}
+
+/// A grid of a mesh's quadratic triangles, with optional point and cell data.
+pub fn mesh_grid<'a>(mesh: &'a Mesh, title: &'a str) -> Grid<'a> {
+    Grid {
+        title,
+        points: &mesh.nodes,
+        cells: mesh
+            .elements
+            .iter()
+            .map(|e| (VTK_QUADRATIC_TRIANGLE, e.to_vec()))
+            .collect(),
+        point_data: Vec::new(),
+        cell_data: Vec::new(),
+    }
+}
+
+/// Write a mesh to a VTK file.
+pub fn write_mesh(mesh: &Mesh, path: &Path) -> Result<()> {
+    mesh_grid(mesh, "swimnet mesh").write(path)
+}
