@@ -192,18 +192,43 @@ impl Config {
     }
 
     pub fn validate(&self, f: &str) -> Result<()> {
-        positive(f, "fluid.viscosity", self.fluid.viscosity, "viscosity in mPa·s")?;
+        positive(
+            f,
+            "fluid.viscosity",
+            self.fluid.viscosity,
+            "viscosity in mPa·s",
+        )?;
         let s = &self.swimmer;
         positive(f, "swimmer.body_radius", s.body_radius, "length in μm")?;
-        positive(f, "swimmer.flagellum_diameter", s.flagellum_diameter, "length in μm")?;
+        positive(
+            f,
+            "swimmer.flagellum_diameter",
+            s.flagellum_diameter,
+            "length in μm",
+        )?;
         non_negative(f, "swimmer.amplitude", s.amplitude, "length in μm")?;
         positive(f, "swimmer.wavelength", s.wavelength, "length in μm")?;
-        positive(f, "swimmer.wavelengths", s.wavelengths, "number of wavelengths")?;
+        positive(
+            f,
+            "swimmer.wavelengths",
+            s.wavelengths,
+            "number of wavelengths",
+        )?;
         non_negative(f, "swimmer.taper", s.taper, "taper constant in 1/μm")?;
         positive(f, "swimmer.motor_torque", s.motor_torque, "torque in fN·μm")?;
-        positive(f, "swimmer.epsilon", s.epsilon, "regularization length in μm")?;
+        positive(
+            f,
+            "swimmer.epsilon",
+            s.epsilon,
+            "regularization length in μm",
+        )?;
         let m = &self.mesh;
-        at_least(f, "mesh.body_vertices", m.body_vertices, crate::mesh::sphere::MIN_VERTICES)?;
+        at_least(
+            f,
+            "mesh.body_vertices",
+            m.body_vertices,
+            crate::mesh::sphere::MIN_VERTICES,
+        )?;
         at_least(f, "mesh.flagellum_around", m.flagellum_around, 3)?;
         at_least(f, "mesh.flagellum_along", m.flagellum_along, 1)?;
         self.quadrature

@@ -4,7 +4,9 @@
 use glam::DVec3;
 
 use crate::backend::Evaluator;
-use crate::bem::swimmer::{newtonian_metrics, NewtonianMetrics, SwimmerModel, SwimmerOperator, SwimmerSolution};
+use crate::bem::swimmer::{
+    newtonian_metrics, NewtonianMetrics, SwimmerModel, SwimmerOperator, SwimmerSolution,
+};
 use crate::config::LoadedConfig;
 use crate::error::{Error, Result};
 use crate::mesh::{gmsh, helix, sphere, Mesh};

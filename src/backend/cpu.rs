@@ -65,7 +65,11 @@ impl Evaluator for CpuEvaluator {
         viscosity: f64,
         out: &mut [DVec3],
     ) {
-        assert_eq!(density.len(), surface.mesh.nodes.len(), "one density per node");
+        assert_eq!(
+            density.len(),
+            surface.mesh.nodes.len(),
+            "one density per node"
+        );
         assert_eq!(targets.len(), out.len(), "one output per target");
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
@@ -95,7 +99,10 @@ impl Evaluator for CpuEvaluator {
         let nt = targets.len(surface);
         let nn = surface.mesh.nodes.len();
         assert!(ld >= 3 * nn, "leading dimension {ld} < 3·{nn}");
-        assert!(out.len() >= 3 * nt * ld, "output too small for {nt} targets");
+        assert!(
+            out.len() >= 3 * nt * ld,
+            "output too small for {nt} targets"
+        );
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
         out[..3 * nt * ld]

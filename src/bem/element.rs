@@ -18,7 +18,7 @@ use glam::DVec3;
 
 use crate::kernel::cortez2005::{sym_mul, sym_tensor};
 use crate::mesh::{ElementGeom, Mesh};
-use crate::quadrature::adaptive::integrate;
+use crate::quadrature::adaptive::{euclidean, integrate};
 use crate::quadrature::singular::DuffyRules;
 use crate::quadrature::{AdaptiveScratch, QuadParams, RADON7};
 
@@ -27,6 +27,19 @@ use crate::quadrature::{AdaptiveScratch, QuadParams, RADON7};
 pub type Influence = [f64; 36];
 
 const REF_TRI: [[f64; 2]; 3] = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+
+/// The Frobenius norm of the six symmetric tensors of an [`Influence`], which does not
+/// depend on the orientation of the frame (so neither does the adaptive subdivision).
+fn frobenius(a: &Influence) -> f64 {
+    let mut s = 0.0;
+    for t in a.chunks_exact(6) {
+        s += t[0] * t[0]
+            + t[3] * t[3]
+            + t[5] * t[5]
+            + 2.0 * (t[1] * t[1] + t[2] * t[2] + t[4] * t[4]);
+    }
+    s.sqrt()
+}
 
 /// A mesh prepared for quadrature: element geometries, centroids and radii, rules.
 #[derive(Clone, Debug)]
@@ -101,6 +114,7 @@ impl Surface {
             integrate(
                 REF_TRI,
                 integrand,
+                frobenius,
                 self.params.tolerance,
                 0.0,
                 self.params.max_regions,
@@ -142,6 +156,7 @@ impl Surface {
             let (v, _) = integrate(
                 REF_TRI,
                 integrand,
+                euclidean,
                 self.params.tolerance,
                 0.0,
                 self.params.max_regions,

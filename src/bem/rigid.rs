@@ -25,7 +25,14 @@ pub fn resistance_matrix(
     let nodes = &surface.mesh.nodes;
     let n = 3 * nodes.len();
     let mut buf = vec![0.0; n * n];
-    eval.assemble(Targets::SurfaceNodes, surface, epsilon, viscosity, &mut buf, n);
+    eval.assemble(
+        Targets::SurfaceNodes,
+        surface,
+        epsilon,
+        viscosity,
+        &mut buf,
+        n,
+    );
     let a = to_mat(&buf, n, n, n);
     drop(buf);
     let lu = a.partial_piv_lu();

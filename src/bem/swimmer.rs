@@ -135,7 +135,13 @@ impl SwimmerModel {
                 }
             }
         }
-        for (i, (&w, &m)) in self.weights.weight.iter().zip(&self.weights.moment).enumerate() {
+        for (i, (&w, &m)) in self
+            .weights
+            .weight
+            .iter()
+            .zip(&self.weights.moment)
+            .enumerate()
+        {
             let mu = m - self.centre * w;
             // (μ × f)_a = Σ_b D_ab f_b
             let dm = [[0.0, -mu.z, mu.y], [mu.z, 0.0, -mu.x], [-mu.y, mu.x, 0.0]];
@@ -157,7 +163,12 @@ impl SwimmerModel {
 
     /// The right-hand side for a background velocity at the nodes (or none), the total
     /// repulsion force on the network nodes and the motor torque τ.
-    pub fn rhs(&self, background: Option<&[DVec3]>, repulsion: DVec3, motor_torque: f64) -> Vec<f64> {
+    pub fn rhs(
+        &self,
+        background: Option<&[DVec3]>,
+        repulsion: DVec3,
+        motor_torque: f64,
+    ) -> Vec<f64> {
         let nn = self.nodes().len();
         let mut b = vec![0.0; self.dim()];
         if let Some(bg) = background {

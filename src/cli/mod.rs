@@ -7,7 +7,11 @@ pub mod resistance;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser, Debug)]
-#[command(name = "swimnet", version, about = "Helical microswimmer in a viscoelastic network (regularized-Stokeslet BEM)")]
+#[command(
+    name = "swimnet",
+    version,
+    about = "Helical microswimmer in a viscoelastic network (regularized-Stokeslet BEM)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,

@@ -20,13 +20,24 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     if a.json {
         println!("{}", serde_json::to_string(&m).expect("metrics serialize"));
     } else {
-        println!("swimmer in a Newtonian fluid ({}; {} nodes, {} elements; {:.1} s)",
-            cfg.source, model.nodes().len(), model.surface.mesh.elements.len(), t0.elapsed().as_secs_f64());
+        println!(
+            "swimmer in a Newtonian fluid ({}; {} nodes, {} elements; {:.1} s)",
+            cfg.source,
+            model.nodes().len(),
+            model.surface.mesh.elements.len(),
+            t0.elapsed().as_secs_f64()
+        );
         println!("  speed                 {:.4} μm/s", m.speed_um_s);
-        println!("  body rotation rate    {:.4} Hz (period {:.4} s)", m.body_hz, m.body_period_s);
+        println!(
+            "  body rotation rate    {:.4} Hz (period {:.4} s)",
+            m.body_hz, m.body_period_s
+        );
         println!("  motor rate (relative) {:.4} Hz", m.motor_hz);
         println!("  efficiency            {:.5e}", m.efficiency);
-        println!("  direction             ({:.5}, {:.5}, {:.5})", m.direction[0], m.direction[1], m.direction[2]);
+        println!(
+            "  direction             ({:.5}, {:.5}, {:.5})",
+            m.direction[0], m.direction[1], m.direction[2]
+        );
     }
     Ok(())
 }

@@ -32,10 +32,16 @@ pub struct Args {
 
 pub fn run(a: Args) -> swimnet::Result<()> {
     if !(a.epsilon.is_finite() && a.epsilon > 0.0) {
-        return Err(Error::invalid("--epsilon", format!("{}: expected a positive length in μm", a.epsilon)));
+        return Err(Error::invalid(
+            "--epsilon",
+            format!("{}: expected a positive length in μm", a.epsilon),
+        ));
     }
     if !(a.viscosity.is_finite() && a.viscosity > 0.0) {
-        return Err(Error::invalid("--viscosity", format!("{}: expected a positive viscosity in mPa·s", a.viscosity)));
+        return Err(Error::invalid(
+            "--viscosity",
+            format!("{}: expected a positive viscosity in mPa·s", a.viscosity),
+        ));
     }
     let mesh = match (&a.mesh, a.sphere) {
         (Some(p), _) => {
@@ -45,7 +51,10 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         }
         (None, Some(r)) => {
             if !(r.is_finite() && r > 0.0) {
-                return Err(Error::invalid("--sphere", format!("{r}: expected a positive radius in μm")));
+                return Err(Error::invalid(
+                    "--sphere",
+                    format!("{r}: expected a positive radius in μm"),
+                ));
             }
             sphere::sphere(r, a.vertices, DVec3::ZERO)?
         }
@@ -53,7 +62,13 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     };
     let (nodes, elements) = (mesh.nodes.len(), mesh.elements.len());
     let surface = Surface::new(mesh, QuadParams::default());
-    let r = resistance_matrix(&surface, &CpuEvaluator::default(), a.epsilon, a.viscosity, DVec3::ZERO)?;
+    let r = resistance_matrix(
+        &surface,
+        &CpuEvaluator::default(),
+        a.epsilon,
+        a.viscosity,
+        DVec3::ZERO,
+    )?;
     if a.json {
         let v = serde_json::json!({ "matrix": r, "nodes": nodes, "elements": elements });
         println!("{v}");

@@ -36,14 +36,21 @@ impl<'a> Lines<'a> {
             )),
         }
     }
-    fn numbers<T: std::str::FromStr>(&mut self, what: &str, at_least: usize) -> Result<(usize, Vec<T>)> {
+    fn numbers<T: std::str::FromStr>(
+        &mut self,
+        what: &str,
+        at_least: usize,
+    ) -> Result<(usize, Vec<T>)> {
         let (ln, l) = self.next(what)?;
         let v: std::result::Result<Vec<T>, _> = l.split_whitespace().map(str::parse).collect();
         match v {
             Ok(v) if v.len() >= at_least => Ok((ln, v)),
             Ok(v) => Err(self.err(
                 ln,
-                format!("expected {what} ({at_least} numbers), found {} numbers", v.len()),
+                format!(
+                    "expected {what} ({at_least} numbers), found {} numbers",
+                    v.len()
+                ),
             )),
             Err(_) => Err(self.err(ln, format!("expected {what}, found {l:?}"))),
         }
@@ -93,10 +100,9 @@ pub fn parse(text: &str, name: &str) -> Result<Mesh> {
             "$MeshFormat" => {
                 let (ln2, f) = lines.next("the format line")?;
                 let parts: Vec<&str> = f.split_whitespace().collect();
-                let v: f64 = parts
-                    .first()
-                    .and_then(|s| s.parse().ok())
-                    .ok_or_else(|| lines.err(ln2, format!("expected a format version, found {f:?}")))?;
+                let v: f64 = parts.first().and_then(|s| s.parse().ok()).ok_or_else(|| {
+                    lines.err(ln2, format!("expected a format version, found {f:?}"))
+                })?;
                 if parts.get(1) != Some(&"0") {
                     return Err(lines.err(
                         ln2,
@@ -144,7 +150,10 @@ pub fn parse(text: &str, name: &str) -> Result<Mesh> {
                 }
             }
             other => {
-                return Err(lines.err(ln, format!("expected a section such as $Nodes, found {other:?}")));
+                return Err(lines.err(
+                    ln,
+                    format!("expected a section such as $Nodes, found {other:?}"),
+                ));
             }
         }
     }
@@ -158,25 +167,24 @@ pub fn parse(text: &str, name: &str) -> Result<Mesh> {
              Mesh.ElementOrder = 2",
         ));
     }
-    let mut index: HashMap<u64, usize> = HashMap::new();
+    // Keep the used nodes in the order of their tags, so that a file written by
+    // `write_msh22` reads back with the same numbering.
+    let mut used: Vec<u64> = tris.iter().flatten().copied().collect();
+    used.sort_unstable();
+    used.dedup();
+    let mut index: HashMap<u64, usize> = HashMap::with_capacity(used.len());
     let mut out = Mesh::default();
-    for t in &tris {
-        let mut el = [0usize; 6];
-        for (k, tag) in t.iter().enumerate() {
-            el[k] = match index.get(tag) {
-                Some(&i) => i,
-                None => {
-                    let p = nodes.get(tag).ok_or_else(|| {
-                        Error::mesh(name, format!("an element refers to node {tag}, which is not in $Nodes"))
-                    })?;
-                    out.nodes.push(*p);
-                    index.insert(*tag, out.nodes.len() - 1);
-                    out.nodes.len() - 1
-                }
-            };
-        }
-        out.elements.push(el);
+    for tag in used {
+        let p = nodes.get(&tag).ok_or_else(|| {
+            Error::mesh(
+                name,
+                format!("an element refers to node {tag}, which is not in $Nodes"),
+            )
+        })?;
+        index.insert(tag, out.nodes.len());
+        out.nodes.push(*p);
     }
+    out.elements = tris.iter().map(|t| t.map(|tag| index[&tag])).collect();
     Ok(out)
 }
 
@@ -185,7 +193,10 @@ fn read_nodes2(lines: &mut Lines, nodes: &mut HashMap<u64, DVec3>) -> Result<()>
     for _ in 0..n[0] {
         let (ln, v) = lines.numbers::<f64>("a node: tag x y z", 4)?;
         if v[0] < 0.0 || v[0].fract() != 0.0 {
-            return Err(lines.err(ln, format!("node tag {}: expected a positive integer", v[0])));
+            return Err(lines.err(
+                ln,
+                format!("node tag {}: expected a positive integer", v[0]),
+            ));
         }
         nodes.insert(v[0] as u64, DVec3::new(v[1], v[2], v[3]));
     }
@@ -195,7 +206,8 @@ fn read_nodes2(lines: &mut Lines, nodes: &mut HashMap<u64, DVec3>) -> Result<()>
 fn read_nodes4(lines: &mut Lines, nodes: &mut HashMap<u64, DVec3>) -> Result<()> {
     let (_, h) = lines.numbers::<usize>("numEntityBlocks numNodes minNodeTag maxNodeTag", 4)?;
     for _ in 0..h[0] {
-        let (ln, b) = lines.numbers::<usize>("entityDim entityTag parametric numNodesInBlock", 4)?;
+        let (ln, b) =
+            lines.numbers::<usize>("entityDim entityTag parametric numNodesInBlock", 4)?;
         if b[2] > 1 {
             return Err(lines.err(ln, format!("parametric flag {}: expected 0 or 1", b[2])));
         }
@@ -223,7 +235,10 @@ fn read_elements2(lines: &mut Lines, tris: &mut Vec<[u64; 6]>) -> Result<()> {
         if v.len() != 3 + ntags + 6 {
             return Err(lines.err(
                 ln,
-                format!("a six-node triangle needs 6 node tags after its {ntags} tags, found {}", v.len().saturating_sub(3 + ntags)),
+                format!(
+                    "a six-node triangle needs 6 node tags after its {ntags} tags, found {}",
+                    v.len().saturating_sub(3 + ntags)
+                ),
             ));
         }
         tris.push(std::array::from_fn(|k| v[3 + ntags + k]));
@@ -232,16 +247,24 @@ fn read_elements2(lines: &mut Lines, tris: &mut Vec<[u64; 6]>) -> Result<()> {
 }
 
 fn read_elements4(lines: &mut Lines, tris: &mut Vec<[u64; 6]>) -> Result<()> {
-    let (_, h) = lines.numbers::<usize>("numEntityBlocks numElements minElementTag maxElementTag", 4)?;
+    let (_, h) =
+        lines.numbers::<usize>("numEntityBlocks numElements minElementTag maxElementTag", 4)?;
     for _ in 0..h[0] {
-        let (_, b) = lines.numbers::<usize>("entityDim entityTag elementType numElementsInBlock", 4)?;
+        let (_, b) =
+            lines.numbers::<usize>("entityDim entityTag elementType numElementsInBlock", 4)?;
         for _ in 0..b[3] {
             let (ln, v) = lines.numbers::<u64>("an element: tag and node tags", 2)?;
             if b[2] != TRI6 {
                 continue;
             }
             if v.len() != 7 {
-                return Err(lines.err(ln, format!("a six-node triangle needs a tag and 6 node tags, found {} numbers", v.len())));
+                return Err(lines.err(
+                    ln,
+                    format!(
+                        "a six-node triangle needs a tag and 6 node tags, found {} numbers",
+                        v.len()
+                    ),
+                ));
             }
             tris.push(std::array::from_fn(|k| v[1 + k]));
         }

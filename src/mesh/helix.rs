@@ -88,8 +88,7 @@ impl Centreline {
         for i in 0..n {
             let (a, b) = (zeta[i], zeta[i + 1]);
             let m = 0.5 * (a + b);
-            let s = (tmp.dp(a).length() + 4.0 * tmp.dp(m).length() + tmp.dp(b).length())
-                * (b - a)
+            let s = (tmp.dp(a).length() + 4.0 * tmp.dp(m).length() + tmp.dp(b).length()) * (b - a)
                 / 6.0;
             arc[i + 1] = arc[i] + s;
         }
@@ -192,8 +191,7 @@ impl Centreline {
             let a = self.zeta[i];
             let m = 0.5 * (a + z);
             let si = self.arc[i]
-                + (self.dp(a).length() + 4.0 * self.dp(m).length() + self.dp(z).length())
-                    * (z - a)
+                + (self.dp(a).length() + 4.0 * self.dp(m).length() + self.dp(z).length()) * (z - a)
                     / 6.0;
             z -= (si - s) / self.dp(z).length();
         }

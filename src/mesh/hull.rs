@@ -16,7 +16,10 @@ pub fn convex_hull(pts: &[DVec3]) -> Option<Vec<[usize; 3]>> {
     if n < 4 {
         return None;
     }
-    let scale = pts.iter().fold(0.0f64, |m, p| m.max(p.length())).max(1e-300);
+    let scale = pts
+        .iter()
+        .fold(0.0f64, |m, p| m.max(p.length()))
+        .max(1e-300);
     let tol = 1e-12 * scale * scale * scale;
     // Initial tetrahedron.
     let i0 = 0;

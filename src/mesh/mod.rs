@@ -188,7 +188,11 @@ impl Mesh {
             if sorted.windows(2).any(|w| w[0] == w[1]) {
                 return Err(err(format!("element {e} repeats a node")));
             }
-            for (a, b, m) in [(el[0], el[1], el[3]), (el[1], el[2], el[4]), (el[2], el[0], el[5])] {
+            for (a, b, m) in [
+                (el[0], el[1], el[3]),
+                (el[1], el[2], el[4]),
+                (el[2], el[0], el[5]),
+            ] {
                 if edges.insert((a, b), (m, e)).is_some() {
                     return Err(err(format!(
                         "edge {a}–{b} is used twice in the same direction (element {e}): \
@@ -197,7 +201,7 @@ impl Mesh {
                 }
             }
             let (_, _, j) = self.element(e).eval(1.0 / 3.0, 1.0 / 3.0);
-            if !(j > 0.0) {
+            if j.is_nan() || j <= 0.0 {
                 return Err(err(format!("element {e} is degenerate (zero area)")));
             }
         }

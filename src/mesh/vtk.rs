@@ -48,7 +48,11 @@ fn write_fields(s: &mut String, fields: &[Field]) {
 impl Grid<'_> {
     pub fn to_string_vtk(&self) -> String {
         let mut s = String::new();
-        let _ = writeln!(s, "# vtk DataFile Version 3.0\n{}\nASCII\nDATASET UNSTRUCTURED_GRID", self.title);
+        let _ = writeln!(
+            s,
+            "# vtk DataFile Version 3.0\n{}\nASCII\nDATASET UNSTRUCTURED_GRID",
+            self.title
+        );
         let _ = writeln!(s, "POINTS {} double", self.points.len());
         for p in self.points {
             let _ = writeln!(s, "{:.12e} {:.12e} {:.12e}", p.x, p.y, p.z);

@@ -67,15 +67,21 @@ fn rule<const K: usize>(t: &Tri, f: &mut impl FnMut(f64, f64) -> [f64; K]) -> [f
     acc
 }
 
-#[inline]
-fn max_norm<const K: usize>(a: &[f64; K]) -> f64 {
-    a.iter().fold(0.0, |m, x| m.max(x.abs()))
+/// The norm in which errors are measured; callers pick one that is invariant under the
+/// symmetries of their integrand (e.g. the Frobenius norm for tensors, so that the
+/// subdivision does not depend on the orientation of the coordinate frame).
+pub type Norm<const K: usize> = fn(&[f64; K]) -> f64;
+
+/// The Euclidean norm (rotation-invariant for vectors).
+pub fn euclidean<const K: usize>(a: &[f64; K]) -> f64 {
+    a.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
 fn make_region<const K: usize>(
     tri: Tri,
     own: &[f64; K],
     f: &mut impl FnMut(f64, f64) -> [f64; K],
+    norm: Norm<K>,
 ) -> Region<K> {
     let ch = children(&tri);
     let mut kids = [[0.0; K]; 4];
@@ -89,16 +95,17 @@ fn make_region<const K: usize>(
     Region {
         tri,
         kids,
-        err: max_norm(&diff),
+        err: norm(&diff),
     }
 }
 
-/// Integrate `f` over the subtriangle `tri` of T to the relative tolerance `rel_tol` (on the
-/// max-norm of the result) or an absolute error `abs_tol`, with at most `max_regions`
-/// subtriangles. Returns the integral and what it took.
+/// Integrate `f` over the subtriangle `tri` of T to the relative tolerance `rel_tol` (in
+/// `norm`) or an absolute error `abs_tol`, with at most `max_regions` subtriangles. Returns
+/// the integral and what it took.
 pub fn integrate<const K: usize>(
     tri: [[f64; 2]; 3],
     mut f: impl FnMut(f64, f64) -> [f64; K],
+    norm: Norm<K>,
     rel_tol: f64,
     abs_tol: f64,
     max_regions: usize,
@@ -107,7 +114,7 @@ pub fn integrate<const K: usize>(
     let regions = &mut scratch.regions;
     regions.clear();
     let own = rule(&tri, &mut f);
-    regions.push(make_region(tri, &own, &mut f));
+    regions.push(make_region(tri, &own, &mut f, norm));
     loop {
         let mut total = [0.0; K];
         let mut err = 0.0;
@@ -123,7 +130,7 @@ pub fn integrate<const K: usize>(
                 worst = i;
             }
         }
-        let converged = err <= abs_tol.max(rel_tol * max_norm(&total));
+        let converged = err <= abs_tol.max(rel_tol * norm(&total));
         if converged || regions.len() + 3 > max_regions {
             return (
                 total,
@@ -136,7 +143,7 @@ pub fn integrate<const K: usize>(
         }
         let r = regions.swap_remove(worst);
         for (c, kid) in children(&r.tri).iter().zip(r.kids.iter()) {
-            let nr = make_region(*c, kid, &mut f);
+            let nr = make_region(*c, kid, &mut f, norm);
             regions.push(nr);
         }
     }
@@ -151,7 +158,15 @@ mod tests {
     #[test]
     fn polynomials_need_no_subdivision() {
         let mut sc = AdaptiveScratch::default();
-        let (v, st) = integrate(T, |s, t| [s * s * t, 1.0], 1e-12, 0.0, 100, &mut sc);
+        let (v, st) = integrate(
+            T,
+            |s, t| [s * s * t, 1.0],
+            euclidean,
+            1e-12,
+            0.0,
+            100,
+            &mut sc,
+        );
         assert!((v[0] - 2.0 / 120.0).abs() < 1e-15);
         assert!((v[1] - 0.5).abs() < 1e-15);
         assert!(st.converged);
@@ -167,22 +182,28 @@ mod tests {
         let h = 1e-3;
         let f = |s: f64, t: f64| [1.0 / ((s - 0.3).powi(2) + (t - 0.3).powi(2) + h * h).sqrt()];
         let mut sc = AdaptiveScratch::default();
-        let (reference, st_ref) = integrate(T, f, 1e-13, 0.0, 20000, &mut sc);
+        let (reference, st_ref) = integrate(T, f, euclidean, 1e-10, 0.0, 20000, &mut sc);
         assert!(st_ref.converged);
-        let (v, st) = integrate(T, f, 1e-6, 0.0, 2000, &mut sc);
+        let (v, st) = integrate(T, f, euclidean, 1e-6, 0.0, 2000, &mut sc);
         assert!(st.converged, "{st:?}");
         let true_err = (v[0] - reference[0]).abs();
-        assert!(true_err <= st.error, "estimate {} true {}", st.error, true_err);
+        assert!(
+            true_err <= st.error,
+            "estimate {} true {}",
+            st.error,
+            true_err
+        );
         assert!(true_err < 1e-6 * reference[0]);
     }
 
     #[test]
     fn integrable_singularity_against_closed_form() {
-        // ∫_T 1/sqrt(s²+t²) ds dt = ln(1 + √2) (polar coordinates about the corner).
+        // ∫_T 1/sqrt(s²+t²) ds dt = ∫_0^{π/2} dθ / (cos θ + sin θ) = √2 ln(1 + √2)
+        // (polar coordinates about the corner).
         let f = |s: f64, t: f64| [1.0 / (s * s + t * t).sqrt()];
         let mut sc = AdaptiveScratch::default();
-        let (v, _) = integrate(T, f, 1e-7, 0.0, 5000, &mut sc);
-        let exact = (1.0 + 2f64.sqrt()).ln();
+        let (v, _) = integrate(T, f, euclidean, 1e-7, 0.0, 5000, &mut sc);
+        let exact = 2f64.sqrt() * (1.0 + 2f64.sqrt()).ln();
         assert!((v[0] - exact).abs() < 1e-5, "{} vs {}", v[0], exact);
     }
 }

@@ -122,7 +122,10 @@ mod tests {
                         .zip(&r.weights)
                         .map(|(p, w)| w * p[0].powi(a as i32) * p[1].powi(b as i32))
                         .sum();
-                    assert!((q - monomial_exact(a, b)).abs() < 1e-14, "n={n} s^{a} t^{b}");
+                    assert!(
+                        (q - monomial_exact(a, b)).abs() < 1e-14,
+                        "n={n} s^{a} t^{b}"
+                    );
                 }
             }
         }

@@ -24,8 +24,21 @@ pub struct DuffyRule {
     pub weights: Vec<f64>,
 }
 
-/// The subtriangles of T with the node `local` (0..6) as first corner.
+/// The subtriangles of T with the node `local` (0..6) as first corner, each halved once more
+/// through the midpoint of its far edge: narrower angles at p make the integrand smoother in
+/// the angular Duffy variable (at mid-edge nodes this gains three orders of magnitude at
+/// order 10).
 fn subtriangles(local: usize) -> Vec<[[f64; 2]; 3]> {
+    let mut out = Vec::new();
+    for [p, a, b] in coarse_subtriangles(local) {
+        let m = [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+        out.push([p, a, m]);
+        out.push([p, m, b]);
+    }
+    out
+}
+
+fn coarse_subtriangles(local: usize) -> Vec<[[f64; 2]; 3]> {
     let v = [NODE_PARAMS[0], NODE_PARAMS[1], NODE_PARAMS[2]];
     let p = NODE_PARAMS[local];
     match local {
@@ -81,13 +94,25 @@ impl DuffyRules {
 mod tests {
     use super::*;
 
+    /// ∫ 1/|x − p| over the plane triangle (p, a, b), in closed form: with h the distance from
+    /// p to the line ab and σ the signed positions of a and b along it from the foot of the
+    /// perpendicular, h (asinh(σ_b/h) − asinh(σ_a/h)).
+    fn inverse_distance_exact(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+        let (ax, ay, bx, by) = (a[0] - p[0], a[1] - p[1], b[0] - p[0], b[1] - p[1]);
+        let l = ((bx - ax).powi(2) + (by - ay).powi(2)).sqrt();
+        let (ux, uy) = ((bx - ax) / l, (by - ay) / l);
+        let t0 = -(ax * ux + ay * uy);
+        let h = ((ax + t0 * ux).powi(2) + (ay + t0 * uy).powi(2)).sqrt();
+        let (sa, sb) = (ax * ux + ay * uy, bx * ux + by * uy);
+        h * ((sb / h).asinh() - (sa / h).asinh())
+    }
+
     #[test]
     fn weights_sum_to_area_and_cancel_singularity() {
         for k in 0..6 {
-            let r = duffy_rule(k, 10);
+            let r = duffy_rule(k, 12);
             let area: f64 = r.weights.iter().sum();
             assert!((area - 0.5).abs() < 1e-14);
-            // ∫_T 1/|x - p| over T, p = node: compare with adaptive integration.
             let p = NODE_PARAMS[k];
             let g = |s: f64, t: f64| 1.0 / ((s - p[0]).powi(2) + (t - p[1]).powi(2)).sqrt();
             let q: f64 = r
@@ -96,24 +121,13 @@ mod tests {
                 .zip(&r.weights)
                 .map(|(x, w)| w * g(x[0], x[1]))
                 .sum();
-            // closed form for a corner of the unit right triangle: ln(1+√2) at the right-angle
-            // corner; the others by polar integration done adaptively at tight tolerance.
-            let mut sc = crate::quadrature::AdaptiveScratch::default();
-            let mut sum = 0.0;
-            for tri in subtriangles(k) {
-                let (v, _) = crate::quadrature::adaptive::integrate(
-                    tri,
-                    |s, t| [g(s, t)],
-                    1e-9,
-                    0.0,
-                    200000,
-                    &mut sc,
-                );
-                sum += v[0];
-            }
-            assert!((q - sum).abs() < 1e-6 * sum, "node {k}: {q} vs {sum}");
+            let exact: f64 = coarse_subtriangles(k)
+                .iter()
+                .map(|t| inverse_distance_exact(t[0], t[1], t[2]))
+                .sum();
+            assert!((q - exact).abs() < 1e-9 * exact, "node {k}: {q} vs {exact}");
             if k == 0 {
-                assert!((q - (1.0 + 2f64.sqrt()).ln()).abs() < 1e-12);
+                assert!((exact - 2f64.sqrt() * (1.0 + 2f64.sqrt()).ln()).abs() < 1e-14);
             }
         }
     }
