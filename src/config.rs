@@ -17,6 +17,7 @@ pub struct Config {
     pub swimmer: SwimmerConfig,
     pub mesh: MeshConfig,
     pub quadrature: QuadParams,
+    pub network: NetworkConfig,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -97,6 +98,76 @@ impl Default for MeshConfig {
             body_file: None,
             flagellum_file: None,
         }
+    }
+}
+
+/// The network: the paper's lattice (default), a perturbed or zoned lattice, or CSV files.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NetworkConfig {
+    /// false: the swimmer swims alone.
+    pub enabled: bool,
+    /// Lattice nodes along x, y, z.
+    pub nodes: [usize; 3],
+    /// Lattice spacing s, μm (default 2 R_S).
+    pub spacing: Option<f64>,
+    /// g0, μm: the first layer is at x = R_S + g0.
+    pub gap: f64,
+    /// E of every link, mPa.
+    pub stiffness: f64,
+    /// η of every link, mPa·s (`inf`: Hookean springs).
+    pub viscosity: f64,
+    /// Random displacement of the lattice nodes, as a fraction of s (uniform in a ball).
+    pub perturbation: f64,
+    /// Seed of that displacement.
+    pub seed: u64,
+    /// Boxes with their own E and/or η (a link belongs to a box when its midpoint does; later
+    /// boxes win).
+    pub regions: Vec<crate::network::lattice::Region>,
+    /// CSV files instead of the lattice (both or neither; relative to the config file).
+    pub nodes_file: Option<PathBuf>,
+    pub links_file: Option<PathBuf>,
+    /// ε_N, μm.
+    pub epsilon: f64,
+    /// δ of the repulsion, μm (default 0.1 R_S / ln 2000).
+    pub repulsion_decay: Option<f64>,
+    /// Dissolve links that the sphere of radius (1 + δ_r) R_S touches.
+    pub dissolution: bool,
+    /// δ_r.
+    pub dissolution_distance: f64,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        NetworkConfig {
+            enabled: true,
+            nodes: [6, 12, 12],
+            spacing: None,
+            gap: 0.1,
+            stiffness: 25.0,
+            viscosity: f64::INFINITY,
+            perturbation: 0.0,
+            seed: 1,
+            regions: Vec::new(),
+            nodes_file: None,
+            links_file: None,
+            epsilon: 0.0796,
+            repulsion_decay: None,
+            dissolution: false,
+            dissolution_distance: 0.2,
+        }
+    }
+}
+
+impl NetworkConfig {
+    /// s, with its default 2 R_S.
+    pub fn spacing_or_default(&self, body_radius: f64) -> f64 {
+        self.spacing.unwrap_or(2.0 * body_radius)
+    }
+    /// δ, with its default.
+    pub fn decay_or_default(&self, body_radius: f64) -> f64 {
+        self.repulsion_decay
+            .unwrap_or_else(|| crate::network::repulsion::default_decay_length(body_radius))
     }
 }
 
@@ -231,6 +302,84 @@ impl Config {
         )?;
         at_least(f, "mesh.flagellum_around", m.flagellum_around, 3)?;
         at_least(f, "mesh.flagellum_along", m.flagellum_along, 1)?;
+        let n = &self.network;
+        for (k, v) in n.nodes.iter().enumerate() {
+            at_least(f, &format!("network.nodes[{k}]"), *v, 1)?;
+        }
+        if let Some(sp) = n.spacing {
+            positive(f, "network.spacing", sp, "length in μm")?;
+        }
+        if !n.gap.is_finite() {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!("network.gap = {}: expected a finite length in μm", n.gap),
+            });
+        }
+        non_negative(f, "network.stiffness", n.stiffness, "stiffness E in mPa")?;
+        if n.viscosity.is_nan() || n.viscosity <= 0.0 {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "network.viscosity = {}: expected η > 0 in mPa·s, or inf (Hookean)",
+                    n.viscosity
+                ),
+            });
+        }
+        if !(0.0..0.5).contains(&n.perturbation) {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "network.perturbation = {}: expected a fraction of the spacing in [0, 0.5)",
+                    n.perturbation
+                ),
+            });
+        }
+        for (k, r) in n.regions.iter().enumerate() {
+            let key = format!("network.regions[{k}]");
+            if (0..3)
+                .any(|d| !(r.min[d].is_finite() && r.max[d].is_finite() && r.min[d] <= r.max[d]))
+            {
+                return Err(Error::Config {
+                    file: f.into(),
+                    message: format!("{key}: expected finite corners with min ≤ max, found min = {:?}, max = {:?}", r.min, r.max),
+                });
+            }
+            if let Some(e) = r.stiffness {
+                non_negative(f, &format!("{key}.stiffness"), e, "stiffness E in mPa")?;
+            }
+            if let Some(eta) = r.viscosity {
+                if eta.is_nan() || eta <= 0.0 {
+                    return Err(Error::Config {
+                        file: f.into(),
+                        message: format!(
+                            "{key}.viscosity = {eta}: expected η > 0 in mPa·s, or inf"
+                        ),
+                    });
+                }
+            }
+        }
+        if n.nodes_file.is_some() != n.links_file.is_some() {
+            return Err(Error::Config {
+                file: f.into(),
+                message: "network.nodes_file and network.links_file: expected both or neither"
+                    .into(),
+            });
+        }
+        positive(
+            f,
+            "network.epsilon",
+            n.epsilon,
+            "regularization length in μm",
+        )?;
+        if let Some(d) = n.repulsion_decay {
+            positive(f, "network.repulsion_decay", d, "length in μm")?;
+        }
+        non_negative(
+            f,
+            "network.dissolution_distance",
+            n.dissolution_distance,
+            "fraction of R_S",
+        )?;
         self.quadrature
             .validate("quadrature.")
             .map_err(|message| Error::Config {

@@ -11,8 +11,10 @@ pub mod config;
 pub mod error;
 pub mod kernel;
 pub mod mesh;
+pub mod network;
 pub mod output;
 pub mod quadrature;
+pub mod rng;
 pub mod swimmer;
 
 pub use error::{Error, Result};

@@ -1,6 +1,7 @@
 //! The command line: one file per subcommand; errors are returned to main, which prints them.
 
 pub mod mesh;
+pub mod network;
 pub mod newtonian;
 pub mod resistance;
 
@@ -25,6 +26,8 @@ pub enum Command {
     Newtonian(newtonian::Args),
     /// Write the swimmer mesh.
     Mesh(mesh::Args),
+    /// Describe (and optionally write) the network of a config.
+    Network(network::Args),
 }
 
 pub fn run(cli: Cli) -> swimnet::Result<()> {
@@ -32,6 +35,7 @@ pub fn run(cli: Cli) -> swimnet::Result<()> {
         Some(Command::Resistance(a)) => resistance::run(a),
         Some(Command::Newtonian(a)) => newtonian::run(a),
         Some(Command::Mesh(a)) => mesh::run(a),
+        Some(Command::Network(a)) => network::run(a),
         None => {
             eprintln!(
                 "swimnet: no subcommand given; solving the built-in default swimmer in a \
