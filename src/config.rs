@@ -18,6 +18,43 @@ pub struct Config {
     pub mesh: MeshConfig,
     pub quadrature: QuadParams,
     pub network: NetworkConfig,
+    pub run: RunConfig,
+}
+
+/// The time evolution and its outputs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// End of the run, s.
+    pub t_end: f64,
+    /// Interval of the rows of timeseries.csv, s.
+    pub output_interval: f64,
+    /// Interval of the VTK snapshots, s (0: none).
+    pub vtk_interval: f64,
+    /// Interval of the checkpoints, s of simulated time (0: none).
+    pub checkpoint_interval: f64,
+    /// The swimmer has broken free when it is out of the network box and its moving-average
+    /// speed is within this fraction of the Newtonian speed.
+    pub break_free_tolerance: f64,
+    /// cpu, gpu or auto.
+    pub backend: String,
+    pub ode: crate::ode::OdeOptions,
+    pub coupling: crate::solve::CoupledParams,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig {
+            t_end: 2.5,
+            output_interval: 0.002,
+            vtk_interval: 0.05,
+            checkpoint_interval: 0.05,
+            break_free_tolerance: 0.02,
+            backend: "auto".into(),
+            ode: crate::ode::OdeOptions::default(),
+            coupling: crate::solve::CoupledParams::default(),
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -380,6 +417,24 @@ impl Config {
             n.dissolution_distance,
             "fraction of R_S",
         )?;
+        let r = &self.run;
+        positive(f, "run.t_end", r.t_end, "time in s")?;
+        positive(f, "run.output_interval", r.output_interval, "time in s")?;
+        non_negative(f, "run.vtk_interval", r.vtk_interval, "time in s")?;
+        non_negative(f, "run.checkpoint_interval", r.checkpoint_interval, "time in s")?;
+        positive(f, "run.break_free_tolerance", r.break_free_tolerance, "fraction")?;
+        if !["cpu", "gpu", "auto"].contains(&r.backend.as_str()) {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!("run.backend = {:?}: expected \"cpu\", \"gpu\" or \"auto\"", r.backend),
+            });
+        }
+        positive(f, "run.ode.rtol", r.ode.rtol, "relative tolerance")?;
+        positive(f, "run.ode.atol", r.ode.atol, "absolute tolerance")?;
+        non_negative(f, "run.ode.h_max", r.ode.h_max, "time step in s")?;
+        positive(f, "run.ode.h_min", r.ode.h_min, "time step in s")?;
+        positive(f, "run.coupling.tolerance", r.coupling.tolerance, "relative tolerance")?;
+        at_least(f, "run.coupling.max_iterations", r.coupling.max_iterations, 1)?;
         self.quadrature
             .validate("quadrature.")
             .map_err(|message| Error::Config {

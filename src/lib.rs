@@ -12,9 +12,11 @@ pub mod error;
 pub mod kernel;
 pub mod mesh;
 pub mod network;
+pub mod ode;
 pub mod output;
 pub mod quadrature;
 pub mod rng;
+pub mod solve;
 pub mod swimmer;
 
 pub use error::{Error, Result};

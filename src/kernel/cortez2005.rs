@@ -58,6 +58,33 @@ pub fn sym_mul(t: &SymTensor, f: DVec3) -> DVec3 {
     )
 }
 
+/// The dense block of point Stokeslets, S_ε(x_i − y_j)/(8πμ) at rows 3i.., columns
+/// `col0` + 3j.., row-major with leading dimension `ld`.
+pub fn point_block(
+    targets: &[DVec3],
+    sources: &[DVec3],
+    epsilon: f64,
+    viscosity: f64,
+    out: &mut [f64],
+    ld: usize,
+    col0: usize,
+) {
+    let c = prefactor(viscosity);
+    let eps2 = epsilon * epsilon;
+    for (i, &x) in targets.iter().enumerate() {
+        for (j, &y) in sources.iter().enumerate() {
+            let t = sym_tensor(x - y, eps2);
+            let full = [[t[0], t[1], t[2]], [t[1], t[3], t[4]], [t[2], t[4], t[5]]];
+            for a in 0..3 {
+                let row = &mut out[(3 * i + a) * ld + col0 + 3 * j..(3 * i + a) * ld + col0 + 3 * j + 3];
+                for b in 0..3 {
+                    row[b] = c * full[a][b];
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

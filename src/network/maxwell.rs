@@ -74,23 +74,30 @@ impl Network {
         });
     }
 
-    /// PE = Σ ℓ0³ E (|y_j − y_i|/ℓ − 1)² over intact links.
+    /// PE = Σ ℓ0³ E (|y_j − y_i|/ℓ − 1)² over intact links. Summed in fixed chunks, so the
+    /// result does not depend on how rayon schedules the work.
     pub fn potential_energy(&self, pos: &[DVec3], rest: &[f64]) -> f64 {
         let l = &self.links;
-        (0..l.len())
+        let n = l.len();
+        let chunks = n.div_ceil(CHUNK);
+        let partial: Vec<f64> = (0..chunks)
             .into_par_iter()
-            .with_min_len(CHUNK)
-            .map(|e| {
-                let stiff = l.effective_stiffness(e);
-                if stiff == 0.0 {
-                    return 0.0;
+            .map(|c| {
+                let mut acc = 0.0;
+                for e in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let stiff = l.effective_stiffness(e);
+                    if stiff == 0.0 {
+                        continue;
+                    }
+                    let len = (pos[l.j[e] as usize] - pos[l.i[e] as usize]).length();
+                    let s = len / rest[e] - 1.0;
+                    let l0 = l.rest_length0[e];
+                    acc += l0 * l0 * l0 * stiff * s * s;
                 }
-                let len = (pos[l.j[e] as usize] - pos[l.i[e] as usize]).length();
-                let s = len / rest[e] - 1.0;
-                let l0 = l.rest_length0[e];
-                l0 * l0 * l0 * stiff * s * s
+                acc
             })
-            .sum()
+            .collect();
+        partial.iter().sum()
     }
 
     /// max over intact links of |y_j − y_i|/ℓ0 (0 when no link is intact).

@@ -34,6 +34,9 @@ pub struct Repulsion {
 /// (exp(−700) underflows anyway; the cut only saves the exponential).
 const CUTOFF_DECAYS: f64 = 700.0;
 
+/// Nodes per rayon task.
+const CHUNK: usize = 512;
+
 impl Network {
     /// f_R of every node into `out` (from the link forces of [`Network::link_forces`]);
     /// returns Σ_i f_R(y_i), which the swimmer's force balance needs.
@@ -45,10 +48,9 @@ impl Network {
         out: &mut [DVec3],
     ) -> DVec3 {
         assert_eq!(out.len(), self.node_count(), "one output per node");
-        out.par_iter_mut()
-            .with_min_len(512)
-            .enumerate()
-            .map(|(node, f)| {
+        out.par_chunks_mut(CHUNK).enumerate().for_each(|(c, o)| {
+            for (k, f) in o.iter_mut().enumerate() {
+                let node = c * CHUNK + k;
                 let p = pos[node] - rep.centre;
                 let r = p.length();
                 let gap = (r - rep.body_radius) / rep.decay_length;
@@ -62,8 +64,9 @@ impl Network {
                         .sum();
                     n * (-(-gap).exp() * inward)
                 };
-                *f
-            })
-            .reduce(|| DVec3::ZERO, |a, b| a + b)
+            }
+        });
+        // A sequential sum: the total does not depend on rayon's scheduling.
+        out.iter().copied().sum()
     }
 }

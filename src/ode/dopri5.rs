@@ -1,0 +1,303 @@
+//! Dormand & Prince, J. Comput. Appl. Math. 6 (1980) 19: the explicit Runge–Kutta pair of
+//! orders 5 and 4 with seven stages, the last of which is the first of the next step (FSAL).
+//! Step-size control as in Hairer, Nørsett & Wanner, Solving ODEs I, §II.4: error measured
+//! in the RMS norm with weights atol + rtol·max(|y|, |y_new|), h_new = h·min(5, max(0.2,
+//! 0.9·err^(−1/5))), and no growth right after a rejection.
+
+use serde::{Deserialize, Serialize};
+
+use super::Rhs;
+use crate::error::{Error, Result};
+
+const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
+const A: [[f64; 6]; 7] = [
+    [0.0; 6],
+    [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
+    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
+    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+];
+/// b − b̂ (fifth minus fourth order weights).
+const E: [f64; 7] = [
+    71.0 / 57600.0,
+    0.0,
+    -71.0 / 16695.0,
+    71.0 / 1920.0,
+    -17253.0 / 339200.0,
+    22.0 / 525.0,
+    -1.0 / 40.0,
+];
+
+/// Tolerances and step limits.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OdeOptions {
+    pub rtol: f64,
+    pub atol: f64,
+    /// Largest step, s (0: none).
+    pub h_max: f64,
+    /// Smallest step before the run is declared failed, s.
+    pub h_min: f64,
+}
+
+impl Default for OdeOptions {
+    fn default() -> Self {
+        OdeOptions {
+            rtol: 1e-6,
+            atol: 1e-8,
+            h_max: 0.0,
+            h_min: 1e-12,
+        }
+    }
+}
+
+/// What must be saved to continue a run bit for bit.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Dopri5State {
+    /// The step to try next (0: choose one).
+    pub h: f64,
+    /// f(t, y) at the current point, when known (FSAL).
+    pub fsal: Option<Vec<f64>>,
+    pub accepted: u64,
+    pub rejected: u64,
+    pub evaluations: u64,
+    /// The previous step was rejected (no growth then).
+    pub last_rejected: bool,
+}
+
+pub struct Dopri5 {
+    pub options: OdeOptions,
+    pub state: Dopri5State,
+    k: [Vec<f64>; 7],
+    tmp: Vec<f64>,
+    y_new: Vec<f64>,
+}
+
+impl Dopri5 {
+    pub fn new(dim: usize, options: OdeOptions) -> Self {
+        Dopri5 {
+            options,
+            state: Dopri5State::default(),
+            k: std::array::from_fn(|_| vec![0.0; dim]),
+            tmp: vec![0.0; dim],
+            y_new: vec![0.0; dim],
+        }
+    }
+
+    /// Forget f(t, y): the next step evaluates it afresh (after a discontinuity).
+    pub fn restart(&mut self) {
+        self.state.fsal = None;
+    }
+
+    fn ensure_fsal(&mut self, rhs: &mut dyn Rhs, t: f64, y: &[f64]) -> Result<()> {
+        match &self.state.fsal {
+            Some(f) => self.k[0].copy_from_slice(f),
+            None => {
+                rhs.eval(t, y, &mut self.k[0])?;
+                self.state.evaluations += 1;
+                self.state.fsal = Some(self.k[0].clone());
+            }
+        }
+        Ok(())
+    }
+
+    /// Keep f(t_new, y_new) = k7 for the next step, reusing the buffer.
+    fn keep_fsal(&mut self) {
+        match &mut self.state.fsal {
+            Some(f) => f.copy_from_slice(&self.k[6]),
+            None => self.state.fsal = Some(self.k[6].clone()),
+        }
+    }
+
+    /// One trial step of size h from (t, y): the fifth-order result in `y_new` and the
+    /// error norm.
+    fn trial(&mut self, rhs: &mut dyn Rhs, t: f64, y: &[f64], h: f64) -> Result<f64> {
+        let n = y.len();
+        for s in 1..7 {
+            for i in 0..n {
+                let mut acc = 0.0;
+                for j in 0..s {
+                    acc += A[s][j] * self.k[j][i];
+                }
+                self.tmp[i] = y[i] + h * acc;
+            }
+            let (_, after) = self.k.split_at_mut(s);
+            rhs.eval(t + C[s] * h, &self.tmp, &mut after[0])?;
+            self.state.evaluations += 1;
+        }
+        // Stage 7 was evaluated at y_new = tmp (row 7 of A is the fifth-order solution).
+        self.y_new.copy_from_slice(&self.tmp);
+        let (rtol, atol) = (self.options.rtol, self.options.atol);
+        let mut sum = 0.0;
+        for i in 0..n {
+            let mut e = 0.0;
+            for j in 0..7 {
+                e += E[j] * self.k[j][i];
+            }
+            let sc = atol + rtol * y[i].abs().max(self.y_new[i].abs());
+            let r = h * e / sc;
+            sum += r * r;
+        }
+        Ok((sum / n.max(1) as f64).sqrt())
+    }
+
+    /// A step of fixed size h (no error control): for order tests.
+    pub fn step_fixed(&mut self, rhs: &mut dyn Rhs, t: &mut f64, y: &mut [f64], h: f64) -> Result<f64> {
+        self.ensure_fsal(rhs, *t, y)?;
+        let err = self.trial(rhs, *t, y, h)?;
+        y.copy_from_slice(&self.y_new);
+        *t += h;
+        self.keep_fsal();
+        self.state.accepted += 1;
+        Ok(err)
+    }
+
+    /// One accepted adaptive step from (t, y), not beyond `t_max`. Updates t and y.
+    pub fn step(&mut self, rhs: &mut dyn Rhs, t: &mut f64, y: &mut [f64], t_max: f64) -> Result<()> {
+        self.ensure_fsal(rhs, *t, y)?;
+        if self.state.h <= 0.0 {
+            self.state.h = self.initial_step(y);
+        }
+        loop {
+            let mut h = self.state.h;
+            if self.options.h_max > 0.0 {
+                h = h.min(self.options.h_max);
+            }
+            let clamped = *t + h >= t_max;
+            if clamped {
+                h = t_max - *t;
+            }
+            if h < self.options.h_min && !clamped {
+                return Err(Error::Solve(format!(
+                    "the time step fell to {h:.3e} s at t = {:.6e} s (below h_min = {:.1e}): the \
+                     problem is too stiff or the state is blowing up",
+                    *t, self.options.h_min
+                )));
+            }
+            let err = self.trial(rhs, *t, y, h)?;
+            if !err.is_finite() {
+                // treat as a failed step: shrink hard
+                self.state.h = 0.1 * h;
+                self.state.rejected += 1;
+                self.state.last_rejected = true;
+                continue;
+            }
+            let fac = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
+            if err <= 1.0 {
+                y.copy_from_slice(&self.y_new);
+                *t = if clamped { t_max } else { *t + h };
+                self.keep_fsal();
+                self.state.accepted += 1;
+                let fac = if self.state.last_rejected { fac.min(1.0) } else { fac };
+                // A step shortened only to land on t_max does not shrink the next one.
+                let h_next = h * fac;
+                self.state.h = if clamped { self.state.h.max(h_next) } else { h_next };
+                self.state.last_rejected = false;
+                return Ok(());
+            }
+            self.state.h = h * fac;
+            self.state.rejected += 1;
+            self.state.last_rejected = true;
+        }
+    }
+
+    /// Hairer's initial step guess from the size of y and f(t, y).
+    fn initial_step(&self, y: &[f64]) -> f64 {
+        let (rtol, atol) = (self.options.rtol, self.options.atol);
+        let (mut d0, mut d1) = (0.0, 0.0);
+        for (yi, fi) in y.iter().zip(&self.k[0]) {
+            let sc = atol + rtol * yi.abs();
+            d0 += (yi / sc).powi(2);
+            d1 += (fi / sc).powi(2);
+        }
+        let n = y.len().max(1) as f64;
+        let (d0, d1) = ((d0 / n).sqrt(), (d1 / n).sqrt());
+        let h = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+        if self.options.h_max > 0.0 {
+            h.min(self.options.h_max)
+        } else {
+            h
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// y'' = −y as a first-order system: y = (cos t, −sin t).
+    struct Oscillator;
+    impl Rhs for Oscillator {
+        fn eval(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+            dy[0] = y[1];
+            dy[1] = -y[0];
+            Ok(())
+        }
+    }
+
+    /// y' = y cos t: y = exp(sin t) (non-autonomous).
+    struct ExpSin;
+    impl Rhs for ExpSin {
+        fn eval(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+            dy[0] = y[0] * t.cos();
+            Ok(())
+        }
+    }
+
+    fn fixed_error(n: usize) -> f64 {
+        let mut ig = Dopri5::new(1, OdeOptions::default());
+        let (mut t, mut y) = (0.0, vec![1.0]);
+        let h = 2.0 / n as f64;
+        for _ in 0..n {
+            ig.step_fixed(&mut ExpSin, &mut t, &mut y, h).unwrap();
+        }
+        (y[0] - 2f64.sin().exp()).abs()
+    }
+
+    #[test]
+    fn fifth_order_convergence() {
+        let errs: Vec<f64> = [10, 20, 40, 80].iter().map(|&n| fixed_error(n)).collect();
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!((order - 5.0).abs() < 0.4, "observed order {order} from {errs:?}");
+        }
+    }
+
+    #[test]
+    fn adaptive_meets_tolerance_and_lands_on_t_max() {
+        for rtol in [1e-4, 1e-7, 1e-10] {
+            let mut ig = Dopri5::new(2, OdeOptions { rtol, atol: rtol, h_max: 0.0, h_min: 1e-14 });
+            let (mut t, mut y) = (0.0, vec![1.0, 0.0]);
+            let t_end = 10.0;
+            while t < t_end {
+                ig.step(&mut Oscillator, &mut t, &mut y, t_end).unwrap();
+            }
+            assert_eq!(t, t_end);
+            let err = ((y[0] - t_end.cos()).powi(2) + (y[1] + t_end.sin()).powi(2)).sqrt();
+            assert!(err < 100.0 * rtol, "rtol {rtol}: error {err}");
+            assert!(ig.state.evaluations < 7 * ig.state.accepted + 7 * ig.state.rejected + 2);
+        }
+    }
+
+    #[test]
+    fn restart_state_round_trips() {
+        // Stopping, saving the state and continuing gives bit-identical results.
+        let opts = OdeOptions { rtol: 1e-8, atol: 1e-8, h_max: 0.0, h_min: 1e-14 };
+        let run = |split: bool| {
+            let mut ig = Dopri5::new(2, opts);
+            let (mut t, mut y) = (0.0, vec![1.0, 0.0]);
+            for k in 0..40 {
+                if split && k == 17 {
+                    let saved = ig.state.clone();
+                    ig = Dopri5::new(2, opts);
+                    ig.state = saved;
+                }
+                ig.step(&mut Oscillator, &mut t, &mut y, 100.0).unwrap();
+            }
+            (t, y)
+        };
+        assert_eq!(run(false), run(true));
+    }
+}

@@ -1,0 +1,18 @@
+//! Adaptive time integration (SPEC §9).
+//!
+//! **Choice:** the paper uses MATLAB's ode113 (variable-order Adams–Bashforth–Moulton). swimnet
+//! uses the explicit Dormand–Prince 5(4) pair with an embedded error estimate and FSAL instead:
+//! it is self-starting, so the restarts after dissolution events cost nothing special and
+//! need no history; its error control is the same mixed relative/absolute test; and the
+//! coupled problem is not stiff at the paper's parameters. Its cost (right-hand sides per
+//! flagellar rotation) is reported by `swimnet bench`. The integrator sits behind the small
+//! [`Rhs`] trait, so another method can be added beside it.
+
+pub mod dopri5;
+
+pub use dopri5::{Dopri5, Dopri5State, OdeOptions};
+
+/// A right-hand side dy/dt = f(t, y).
+pub trait Rhs {
+    fn eval(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> crate::Result<()>;
+}

@@ -1,0 +1,318 @@
+//! The linear system at one instant (SPEC §7): swimmer tractions f_S, anchor forces f_A and
+//! the rigid motion (U, Ω_B, Ω_F), given the configuration and the known node forces
+//! g + f_R; then the velocity of every network node.
+//!
+//! Fast path: the swimmer block with its constraint rows is factored once in the swimmer
+//! frame ([`SwimmerOperator`]); the anchor–anchor block (anchors never move) is factored once
+//! in the lab frame; the weak swimmer–anchor coupling is resolved by block Gauss–Seidel,
+//! warm-started from the previous instant's anchor forces, until the relative change of f_A
+//! falls below `tolerance`. All N×M sums run in the swimmer frame through the [`Evaluator`].
+//!
+//! Brute force ([`CoupledSystem::solve_dense`]): assemble the whole
+//! (3N_S + 3N_A + 7)² system in the lab frame from scratch and solve it with LU. Kept for
+//! tests and for `swimnet bench`.
+
+use faer::linalg::solvers::PartialPivLu;
+use faer::prelude::*;
+use glam::{DMat3, DVec3};
+
+use crate::backend::{Evaluator, Targets};
+use crate::bem::swimmer::{SwimmerModel, SwimmerOperator};
+use crate::error::{Error, Result};
+use crate::kernel::cortez2005::point_block;
+
+/// Tuning of the coupling iteration.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CoupledParams {
+    /// Stop when |Δf_A| ≤ tolerance·|f_A| (or |f_A| is below 1e-300).
+    pub tolerance: f64,
+    pub max_iterations: usize,
+}
+
+impl Default for CoupledParams {
+    fn default() -> Self {
+        CoupledParams {
+            tolerance: 1e-12,
+            max_iterations: 60,
+        }
+    }
+}
+
+/// The configuration at one instant, in the lab frame.
+pub struct Instant<'a> {
+    /// X.
+    pub centre: DVec3,
+    /// R_F: swimmer (flagellum) frame → lab.
+    pub rotation: DMat3,
+    /// All network node positions.
+    pub positions: &'a [DVec3],
+    /// g + f_R at every node (anchors: their g; f_A is solved for).
+    pub node_force: &'a [DVec3],
+    /// Σ f_R (enters the swimmer's force balance).
+    pub repulsion_total: DVec3,
+}
+
+/// The solution, in the lab frame.
+#[derive(Clone, Debug, Default)]
+pub struct CoupledSolution {
+    pub velocity: DVec3,
+    pub body_rate: DVec3,
+    pub motor_rate: f64,
+    /// Velocity of every network node (exactly zero at anchors).
+    pub node_velocity: Vec<DVec3>,
+    /// f_A, one per anchor (order of [`CoupledSystem::anchors`]).
+    pub anchor_force: Vec<DVec3>,
+    /// Nodal tractions in the swimmer frame.
+    pub traction: Vec<DVec3>,
+    /// Coupling iterations used (fast path; 0 for the dense path).
+    pub iterations: usize,
+}
+
+/// Everything that is precomputed once per run.
+pub struct CoupledSystem {
+    pub model: SwimmerModel,
+    operator: SwimmerOperator,
+    pub motor_torque: f64,
+    /// ε_N.
+    pub node_epsilon: f64,
+    /// Indices of the anchored nodes.
+    pub anchors: Vec<usize>,
+    anchor_lu: Option<PartialPivLu<f64>>,
+    pub params: CoupledParams,
+    scratch: Scratch,
+}
+
+#[derive(Default)]
+struct Scratch {
+    pos_sw: Vec<DVec3>,
+    force_sw: Vec<DVec3>,
+    anchors_sw: Vec<DVec3>,
+    u0_swimmer: Vec<DVec3>,
+    u0_anchor: Vec<DVec3>,
+    u_bg: Vec<DVec3>,
+    u_a: Vec<DVec3>,
+    v_anchor: Vec<DVec3>,
+    fa_sw: Vec<DVec3>,
+    surface_u: Vec<DVec3>,
+    point_u: Vec<DVec3>,
+}
+
+impl CoupledSystem {
+    /// Assemble and factor the swimmer block (swimmer frame) and the anchor block (lab frame,
+    /// from the anchors' positions, which never change).
+    pub fn new(
+        model: SwimmerModel,
+        eval: &dyn Evaluator,
+        motor_torque: f64,
+        node_epsilon: f64,
+        anchor_positions: &[DVec3],
+        anchors: Vec<usize>,
+        params: CoupledParams,
+    ) -> Self {
+        let operator = SwimmerOperator::new(&model, eval);
+        let anchor_lu = (!anchors.is_empty()).then(|| {
+            let na = 3 * anchors.len();
+            let mut a = vec![0.0; na * na];
+            point_block(anchor_positions, anchor_positions, node_epsilon, model.viscosity, &mut a, na, 0);
+            Mat::from_fn(na, na, |i, j| a[i * na + j]).partial_piv_lu()
+        });
+        CoupledSystem {
+            model,
+            operator,
+            motor_torque,
+            node_epsilon,
+            anchors,
+            anchor_lu,
+            params,
+            scratch: Scratch::default(),
+        }
+    }
+
+    /// The Newtonian swimmer (no network), in the swimmer frame.
+    pub fn newtonian(&self) -> Result<crate::bem::swimmer::SwimmerSolution> {
+        self.operator.solve(&self.model, None, DVec3::ZERO, self.motor_torque)
+    }
+
+    /// The fast solve. `anchor_force` is the warm start (lab frame, one per anchor; zeros if
+    /// unknown) and is overwritten with the converged f_A.
+    pub fn solve(
+        &mut self,
+        eval: &dyn Evaluator,
+        inst: &Instant,
+        anchor_force: &mut [DVec3],
+        out: &mut CoupledSolution,
+    ) -> Result<()> {
+        let n = inst.positions.len();
+        let na = self.anchors.len();
+        assert_eq!(anchor_force.len(), na, "one warm-start force per anchor");
+        let r = inst.rotation;
+        let rt = r.transpose();
+        let mu = self.model.viscosity;
+        let (eps_n, eps_s) = (self.node_epsilon, self.model.epsilon);
+        let ns = self.model.nodes().len();
+        let sc = &mut self.scratch;
+        sc.pos_sw.clear();
+        sc.pos_sw.extend(inst.positions.iter().map(|&y| rt * (y - inst.centre)));
+        sc.force_sw.clear();
+        sc.force_sw.extend(inst.node_force.iter().map(|&f| rt * f));
+        sc.anchors_sw.clear();
+        sc.anchors_sw.extend(self.anchors.iter().map(|&a| sc.pos_sw[a]));
+        let swimmer_nodes = &self.model.surface.mesh.nodes;
+        sc.u0_swimmer.resize(ns, DVec3::ZERO);
+        eval.point_velocities(swimmer_nodes, &sc.pos_sw, &sc.force_sw, eps_n, mu, &mut sc.u0_swimmer);
+        sc.u0_anchor.resize(na, DVec3::ZERO);
+        eval.point_velocities(&sc.anchors_sw, &sc.pos_sw, &sc.force_sw, eps_n, mu, &mut sc.u0_anchor);
+        sc.fa_sw.clear();
+        sc.fa_sw.extend(anchor_force.iter().map(|&f| rt * f));
+        let rep_sw = rt * inst.repulsion_total;
+        sc.u_bg.resize(ns, DVec3::ZERO);
+        sc.u_a.resize(ns, DVec3::ZERO);
+        sc.v_anchor.resize(na, DVec3::ZERO);
+        let mut iterations = 0;
+        let sol = loop {
+            iterations += 1;
+            if na > 0 {
+                eval.point_velocities(swimmer_nodes, &sc.anchors_sw, &sc.fa_sw, eps_n, mu, &mut sc.u_a);
+                for ((b, u0), ua) in sc.u_bg.iter_mut().zip(&sc.u0_swimmer).zip(&sc.u_a) {
+                    *b = *u0 + *ua;
+                }
+            } else {
+                sc.u_bg.copy_from_slice(&sc.u0_swimmer);
+            }
+            let sol = self.operator.solve(&self.model, Some(&sc.u_bg), rep_sw, self.motor_torque)?;
+            let Some(lu) = &self.anchor_lu else { break sol };
+            eval.surface_velocities(&sc.anchors_sw, &self.model.surface, &sol.traction, eps_s, mu, &mut sc.v_anchor);
+            // A_AA f_A = −(u0 + A_AS f_S) at the anchors, solved in the lab frame.
+            let rhs = Mat::from_fn(3 * na, 1, |i, _| {
+                let v = r * (sc.u0_anchor[i / 3] + sc.v_anchor[i / 3]);
+                -v[i % 3]
+            });
+            let fa = lu.solve(&rhs);
+            let (mut diff, mut norm) = (0.0, 0.0);
+            for (k, f) in sc.fa_sw.iter_mut().enumerate() {
+                let new = rt * DVec3::new(fa[(3 * k, 0)], fa[(3 * k + 1, 0)], fa[(3 * k + 2, 0)]);
+                diff += (new - *f).length_squared();
+                norm += new.length_squared();
+                *f = new;
+            }
+            if !(diff.is_finite() && norm.is_finite()) {
+                return Err(Error::Solve("the anchor forces are not finite".into()));
+            }
+            if diff <= self.params.tolerance.powi(2) * norm.max(1e-300) {
+                break sol;
+            }
+            if iterations >= self.params.max_iterations {
+                return Err(Error::Solve(format!(
+                    "the swimmer–anchor coupling did not converge in {} iterations (relative change {:.3e})",
+                    iterations,
+                    (diff / norm.max(1e-300)).sqrt()
+                )));
+            }
+        };
+        for (a, f) in anchor_force.iter_mut().zip(&sc.fa_sw) {
+            *a = r * *f;
+        }
+        // Velocities of all nodes: the swimmer's tractions plus all node forces (f_A included).
+        for (k, &a) in self.anchors.iter().enumerate() {
+            sc.force_sw[a] += sc.fa_sw[k];
+        }
+        sc.surface_u.resize(n, DVec3::ZERO);
+        eval.surface_velocities(&sc.pos_sw, &self.model.surface, &sol.traction, eps_s, mu, &mut sc.surface_u);
+        sc.point_u.resize(n, DVec3::ZERO);
+        eval.point_velocities(&sc.pos_sw, &sc.pos_sw, &sc.force_sw, eps_n, mu, &mut sc.point_u);
+        out.node_velocity.resize(n, DVec3::ZERO);
+        for ((v, s), p) in out.node_velocity.iter_mut().zip(&sc.surface_u).zip(&sc.point_u) {
+            *v = r * (*s + *p);
+        }
+        for &a in &self.anchors {
+            out.node_velocity[a] = DVec3::ZERO;
+        }
+        out.velocity = r * sol.velocity;
+        out.body_rate = r * sol.body_rate;
+        out.motor_rate = sol.motor_rate;
+        out.anchor_force.clear();
+        out.anchor_force.extend_from_slice(anchor_force);
+        out.traction = sol.traction;
+        out.iterations = iterations;
+        Ok(())
+    }
+
+    /// Brute force: the whole system assembled in the lab frame and solved densely. Returns
+    /// the solution and the residual velocity at the anchors (max |u|) for checking.
+    pub fn solve_dense(&self, eval: &dyn Evaluator, inst: &Instant) -> Result<(CoupledSolution, f64)> {
+        let lab = self.model.transformed(inst.rotation, inst.centre);
+        let mu = lab.viscosity;
+        let (eps_n, eps_s) = (self.node_epsilon, lab.epsilon);
+        let ns = lab.nodes().len();
+        let na = self.anchors.len();
+        let (s3, a3) = (3 * ns, 3 * na);
+        let d = s3 + a3 + 7;
+        let sw = lab.assemble_system(eval);
+        let ds = lab.dim();
+        let map = |i: usize| if i < s3 { i } else { i + a3 };
+        let mut m = vec![0.0; d * d];
+        for i in 0..ds {
+            let row = &mut m[map(i) * d..(map(i) + 1) * d];
+            for j in 0..ds {
+                row[map(j)] = sw[i * ds + j];
+            }
+        }
+        drop(sw);
+        let anchors_lab: Vec<DVec3> = self.anchors.iter().map(|&a| inst.positions[a]).collect();
+        // A_SA: swimmer rows, anchor columns; A_AA; A_AS: anchor rows, swimmer columns.
+        point_block(lab.nodes(), &anchors_lab, eps_n, mu, &mut m, d, s3);
+        point_block(&anchors_lab, &anchors_lab, eps_n, mu, &mut m[s3 * d..], d, s3);
+        eval.assemble(Targets::Points(&anchors_lab), &lab.surface, eps_s, mu, &mut m[s3 * d..], d);
+        let mut u0s = vec![DVec3::ZERO; ns];
+        eval.point_velocities(lab.nodes(), inst.positions, inst.node_force, eps_n, mu, &mut u0s);
+        let mut u0a = vec![DVec3::ZERO; na];
+        eval.point_velocities(&anchors_lab, inst.positions, inst.node_force, eps_n, mu, &mut u0a);
+        let sw_rhs = lab.rhs(Some(&u0s), inst.repulsion_total, self.motor_torque);
+        let mut b = vec![0.0; d];
+        for i in 0..ds {
+            b[map(i)] = sw_rhs[i];
+        }
+        for (k, u) in u0a.iter().enumerate() {
+            for c in 0..3 {
+                b[s3 + 3 * k + c] = -u[c];
+            }
+        }
+        let mm = Mat::from_fn(d, d, |i, j| m[i * d + j]);
+        drop(m);
+        let x = mm.partial_piv_lu().solve(&Mat::from_fn(d, 1, |i, _| b[i]));
+        let v = |i: usize| DVec3::new(x[(i, 0)], x[(i + 1, 0)], x[(i + 2, 0)]);
+        let traction_lab: Vec<DVec3> = (0..ns).map(|k| v(3 * k)).collect();
+        let anchor_force: Vec<DVec3> = (0..na).map(|k| v(s3 + 3 * k)).collect();
+        if traction_lab.iter().chain(&anchor_force).any(|f| !f.is_finite()) {
+            return Err(Error::Solve("the dense system gave non-finite values".into()));
+        }
+        let mut forces = inst.node_force.to_vec();
+        for (k, &a) in self.anchors.iter().enumerate() {
+            forces[a] += anchor_force[k];
+        }
+        let n = inst.positions.len();
+        let mut us = vec![DVec3::ZERO; n];
+        eval.surface_velocities(inst.positions, &lab.surface, &traction_lab, eps_s, mu, &mut us);
+        let mut up = vec![DVec3::ZERO; n];
+        eval.point_velocities(inst.positions, inst.positions, &forces, eps_n, mu, &mut up);
+        let mut node_velocity: Vec<DVec3> = us.iter().zip(&up).map(|(a, b)| *a + *b).collect();
+        let residual = self.anchors.iter().map(|&a| node_velocity[a].length()).fold(0.0, f64::max);
+        for &a in &self.anchors {
+            node_velocity[a] = DVec3::ZERO;
+        }
+        let rt = inst.rotation.transpose();
+        Ok((
+            CoupledSolution {
+                velocity: v(s3 + a3),
+                body_rate: v(s3 + a3 + 3),
+                motor_rate: x[(s3 + a3 + 6, 0)],
+                node_velocity,
+                anchor_force,
+                traction: traction_lab.iter().map(|&f| rt * f).collect(),
+                iterations: 0,
+            },
+            residual,
+        ))
+    }
+}
