@@ -237,6 +237,27 @@ impl LoadedConfig {
         })
     }
 
+    /// The built-in demo: a coarser swimmer and a smaller Hookean lattice with dissolution
+    /// off, long enough for the swimmer to enter and cross it (about two minutes on two cores).
+    pub fn demo() -> Self {
+        let mut c = Config::default();
+        c.mesh.body_vertices = 42;
+        c.mesh.flagellum_around = 4;
+        c.mesh.flagellum_along = 26;
+        c.network.nodes = [3, 6, 6];
+        c.run.t_end = 0.6;
+        c.run.output_interval = 0.005;
+        c.run.vtk_interval = 0.05;
+        c.run.checkpoint_interval = 0.05;
+        c.run.ode.rtol = 1e-5;
+        c.run.ode.atol = 1e-7;
+        LoadedConfig {
+            config: c,
+            source: "<built-in demo config>".into(),
+            dir: PathBuf::from("."),
+        }
+    }
+
     /// `path` or the built-in default.
     pub fn load(path: Option<&Path>) -> Result<Self> {
         match path {

@@ -16,6 +16,7 @@ pub mod ode;
 pub mod output;
 pub mod quadrature;
 pub mod rng;
+pub mod sim;
 pub mod solve;
 pub mod swimmer;
 

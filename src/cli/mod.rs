@@ -4,6 +4,7 @@ pub mod mesh;
 pub mod network;
 pub mod newtonian;
 pub mod resistance;
+pub mod run;
 
 use clap::{Parser, Subcommand};
 
@@ -28,6 +29,10 @@ pub enum Command {
     Mesh(mesh::Args),
     /// Describe (and optionally write) the network of a config.
     Network(network::Args),
+    /// Run a coupled simulation into a run directory.
+    Run(run::Args),
+    /// Continue a killed or stopped run from its checkpoint.
+    Resume(run::ResumeArgs),
 }
 
 pub fn run(cli: Cli) -> swimnet::Result<()> {
@@ -36,15 +41,8 @@ pub fn run(cli: Cli) -> swimnet::Result<()> {
         Some(Command::Newtonian(a)) => newtonian::run(a),
         Some(Command::Mesh(a)) => mesh::run(a),
         Some(Command::Network(a)) => network::run(a),
-        None => {
-            eprintln!(
-                "swimnet: no subcommand given; solving the built-in default swimmer in a \
-                 Newtonian fluid (see `swimnet --help`)"
-            );
-            newtonian::run(newtonian::Args {
-                config: None,
-                json: false,
-            })
-        }
+        Some(Command::Run(a)) => run::run(a),
+        Some(Command::Resume(a)) => run::resume_cmd(a),
+        None => run::demo(),
     }
 }

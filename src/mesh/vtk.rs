@@ -81,6 +81,73 @@ impl Grid<'_> {
         s
     }
 
+    /// The grid as a VTK XML unstructured grid (.vtu, ASCII), the format ParaView's .pvd
+    /// collections refer to.
+    pub fn to_string_vtu(&self) -> String {
+        let mut s = String::from(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n",
+        );
+        let _ = writeln!(
+            s,
+            "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+            self.points.len(),
+            self.cells.len()
+        );
+        let xml_fields = |s: &mut String, tag: &str, fields: &[Field]| {
+            let _ = writeln!(s, "<{tag}>");
+            for f in fields {
+                match f {
+                    Field::Scalar(name, v) => {
+                        let _ = writeln!(s, "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">");
+                        for x in v {
+                            let _ = write!(s, "{x:.9e} ");
+                        }
+                    }
+                    Field::Vector(name, v) => {
+                        let _ = writeln!(
+                            s,
+                            "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">"
+                        );
+                        for x in v {
+                            let _ = write!(s, "{:.9e} {:.9e} {:.9e} ", x.x, x.y, x.z);
+                        }
+                    }
+                }
+                let _ = writeln!(s, "\n</DataArray>");
+            }
+            let _ = writeln!(s, "</{tag}>");
+        };
+        xml_fields(&mut s, "PointData", &self.point_data);
+        xml_fields(&mut s, "CellData", &self.cell_data);
+        s += "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+        for p in self.points {
+            let _ = write!(s, "{:.12e} {:.12e} {:.12e} ", p.x, p.y, p.z);
+        }
+        s += "\n</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
+        for (_, c) in &self.cells {
+            for k in c {
+                let _ = write!(s, "{k} ");
+            }
+        }
+        s += "\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n";
+        let mut off = 0;
+        for (_, c) in &self.cells {
+            off += c.len();
+            let _ = write!(s, "{off} ");
+        }
+        s += "\n</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n";
+        for (t, _) in &self.cells {
+            let _ = write!(s, "{t} ");
+        }
+        s += "\n</DataArray>\n</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n";
+        s
+    }
+
+    /// Write as .vtu, atomically.
+    pub fn write_vtu(&self, path: &Path) -> Result<()> {
+        crate::output::write_atomic(path, self.to_string_vtu().as_bytes())
+    }
+
     /// Write atomically (temporary file, then rename).
     pub fn write(&self, path: &Path) -> Result<()> {
         crate::output::write_atomic(path, self.to_string_vtk().as_bytes())

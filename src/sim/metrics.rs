@@ -1,0 +1,279 @@
+//! The metrics of SPEC §10, computed at every output time, and the run's summary.
+//! Definitions are in docs/model.md.
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::f64::consts::PI;
+
+/// The Newtonian reference of a swimmer geometry (cached in the run directory).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NewtonianRef {
+    /// Identifies the geometry, fluid and quadrature it was computed for.
+    pub key: String,
+    pub speed_um_s: f64,
+    pub motor_hz: f64,
+    pub body_hz: f64,
+    pub body_period_s: f64,
+    pub efficiency: f64,
+}
+
+/// Where the swimmer is relative to the initial network box.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Location {
+    /// Not yet touching the box.
+    Before = 0,
+    /// Body partly inside, flagellum not.
+    BodyIn = 1,
+    /// Both partly inside.
+    BothIn = 2,
+    /// Flagellum partly inside, body out (leaving).
+    FlagellumIn = 3,
+    /// Entirely out, after having been inside.
+    Exited = 4,
+}
+
+/// One row of the time series.
+#[derive(Clone, Debug, Default)]
+pub struct Row {
+    pub t: f64,
+    pub x: DVec3,
+    pub q: [f64; 4],
+    pub euler_zyx: [f64; 3],
+    pub theta_f: f64,
+    pub u: DVec3,
+    pub omega_b: DVec3,
+    pub omega_f: f64,
+    pub speed: f64,
+    pub speed_avg: f64,
+    pub motor_hz_avg: f64,
+    pub efficiency: f64,
+    pub speed_norm: f64,
+    pub motor_norm: f64,
+    pub efficiency_norm: f64,
+    pub pe: f64,
+    pub max_stretch: f64,
+    pub links_destroyed: usize,
+    pub body_in: bool,
+    pub flagellum_in: bool,
+    pub exited: bool,
+    pub location: u8,
+    pub coupling_iterations: usize,
+}
+
+pub const HEADER: &str = "t_s,x_um,y_um,z_um,qw,qx,qy,qz,yaw_rad,pitch_rad,roll_rad,theta_f_rad,\
+u_x_um_s,u_y_um_s,u_z_um_s,omega_bx_rad_s,omega_by_rad_s,omega_bz_rad_s,omega_f_rad_s,speed_um_s,\
+speed_avg_um_s,motor_hz_avg,efficiency,speed_norm,motor_norm,efficiency_norm,pe_fN_um,\
+max_stretch,links_destroyed,body_in,flagellum_in,exited,location,coupling_iterations";
+
+impl Row {
+    pub fn csv(&self) -> String {
+        let f = |v: f64| format!("{v:.10e}");
+        let b = |v: bool| if v { "1" } else { "0" };
+        [
+            f(self.t),
+            f(self.x.x),
+            f(self.x.y),
+            f(self.x.z),
+            f(self.q[3]),
+            f(self.q[0]),
+            f(self.q[1]),
+            f(self.q[2]),
+            f(self.euler_zyx[0]),
+            f(self.euler_zyx[1]),
+            f(self.euler_zyx[2]),
+            f(self.theta_f),
+            f(self.u.x),
+            f(self.u.y),
+            f(self.u.z),
+            f(self.omega_b.x),
+            f(self.omega_b.y),
+            f(self.omega_b.z),
+            f(self.omega_f),
+            f(self.speed),
+            f(self.speed_avg),
+            f(self.motor_hz_avg),
+            f(self.efficiency),
+            f(self.speed_norm),
+            f(self.motor_norm),
+            f(self.efficiency_norm),
+            f(self.pe),
+            f(self.max_stretch),
+            self.links_destroyed.to_string(),
+            b(self.body_in).into(),
+            b(self.flagellum_in).into(),
+            b(self.exited).into(),
+            self.location.to_string(),
+            self.coupling_iterations.to_string(),
+        ]
+        .join(",")
+    }
+}
+
+/// The evolving part of the metrics (saved in checkpoints).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MetricsState {
+    /// (t, X, θ_F) at output times within the last body period.
+    pub history: VecDeque<(f64, [f64; 3], f64)>,
+    pub entered: bool,
+    pub break_free_time: Option<f64>,
+    pub last_layer_time: Option<f64>,
+    pub min_speed_norm: f64,
+    pub max_speed_norm: f64,
+    /// ∫ speed_norm dt and ∫ PE dt up to the last layer, and the previous sample for the
+    /// trapezoid rule.
+    pub speed_integral: f64,
+    pub pe_integral: f64,
+    pub integral_time: f64,
+    pub previous: Option<(f64, f64, f64)>,
+    pub rows: u64,
+}
+
+/// Axis-aligned boxes overlap.
+fn overlaps(a: (DVec3, DVec3), b: (DVec3, DVec3)) -> bool {
+    (0..3).all(|k| a.0[k] <= b.1[k] && b.0[k] <= a.1[k])
+}
+
+/// What a row needs besides the state.
+pub struct RowInput<'a> {
+    pub t: f64,
+    pub x: DVec3,
+    pub q: glam::DQuat,
+    pub theta_f: f64,
+    pub sol: &'a crate::solve::CoupledSolution,
+    pub pe: f64,
+    pub max_stretch: f64,
+    pub links_destroyed: usize,
+    pub body_box: (DVec3, DVec3),
+    pub flagellum_box: (DVec3, DVec3),
+}
+
+/// Constants of the metrics.
+pub struct MetricsSetup<'a> {
+    pub reference: &'a NewtonianRef,
+    pub network_box: Option<(DVec3, DVec3)>,
+    pub viscosity: f64,
+    pub body_radius: f64,
+    pub motor_torque: f64,
+    pub break_free_tolerance: f64,
+}
+
+impl MetricsState {
+    pub fn new() -> Self {
+        MetricsState {
+            min_speed_norm: f64::INFINITY,
+            max_speed_norm: f64::NEG_INFINITY,
+            ..Default::default()
+        }
+    }
+
+    /// The row at one output time; updates the summary accumulators.
+    pub fn row(&mut self, s: &MetricsSetup, inp: &RowInput) -> Row {
+        let r = s.reference;
+        let tb = r.body_period_s;
+        self.history.push_back((inp.t, inp.x.to_array(), inp.theta_f));
+        while self.history.len() > 2 && self.history[1].0 <= inp.t - tb {
+            self.history.pop_front();
+        }
+        // Sample at t − T_B by linear interpolation (or the oldest one early in the run).
+        let (t0, x0, th0) = {
+            let target = inp.t - tb;
+            let h = &self.history;
+            if h[0].0 >= target || h.len() < 2 {
+                (h[0].0, DVec3::from_array(h[0].1), h[0].2)
+            } else {
+                let (a, b) = (h[0], h[1]);
+                let w = (target - a.0) / (b.0 - a.0);
+                (
+                    target,
+                    DVec3::from_array(a.1).lerp(DVec3::from_array(b.1), w),
+                    a.2 + w * (b.2 - a.2),
+                )
+            }
+        };
+        let span = inp.t - t0;
+        let (speed_avg, motor_hz_avg) = if span > 0.0 {
+            (((inp.x - x0) / span).length(), (inp.theta_f - th0) / (2.0 * PI * span))
+        } else {
+            (inp.sol.velocity.length(), inp.sol.motor_rate / (2.0 * PI))
+        };
+        let efficiency = 6.0 * PI * s.viscosity * s.body_radius * speed_avg * speed_avg
+            / (s.motor_torque * 2.0 * PI * motor_hz_avg);
+        let speed_norm = speed_avg / r.speed_um_s;
+        let (body_in, flagellum_in) = match s.network_box {
+            Some(b) => (overlaps(inp.body_box, b), overlaps(inp.flagellum_box, b)),
+            None => (false, false),
+        };
+        if body_in || flagellum_in {
+            self.entered = true;
+        }
+        let exited = self.entered && !body_in && !flagellum_in;
+        let location = if exited {
+            Location::Exited
+        } else if body_in && flagellum_in {
+            Location::BothIn
+        } else if body_in {
+            Location::BodyIn
+        } else if flagellum_in {
+            Location::FlagellumIn
+        } else {
+            Location::Before
+        };
+        // Summary: min/max until broken free; means until the body centre reaches the last layer.
+        if self.break_free_time.is_none() {
+            self.min_speed_norm = self.min_speed_norm.min(speed_norm);
+            self.max_speed_norm = self.max_speed_norm.max(speed_norm);
+            if exited && (speed_norm - 1.0).abs() <= s.break_free_tolerance {
+                self.break_free_time = Some(inp.t);
+            }
+        }
+        if self.last_layer_time.is_none() {
+            if let Some((tp, sp, pp)) = self.previous {
+                let dt = inp.t - tp;
+                self.speed_integral += 0.5 * (sp + speed_norm) * dt;
+                self.pe_integral += 0.5 * (pp + inp.pe) * dt;
+                self.integral_time += dt;
+            }
+            self.previous = Some((inp.t, speed_norm, inp.pe));
+            let last_layer = s.network_box.map_or(f64::INFINITY, |b| b.1.x);
+            if inp.x.x >= last_layer {
+                self.last_layer_time = Some(inp.t);
+            }
+        }
+        self.rows += 1;
+        let (ez, ey, ex) = inp.q.to_euler(glam::EulerRot::ZYX);
+        Row {
+            t: inp.t,
+            x: inp.x,
+            q: inp.q.to_array(),
+            euler_zyx: [ez, ey, ex],
+            theta_f: inp.theta_f,
+            u: inp.sol.velocity,
+            omega_b: inp.sol.body_rate,
+            omega_f: inp.sol.motor_rate,
+            speed: inp.sol.velocity.length(),
+            speed_avg,
+            motor_hz_avg,
+            efficiency,
+            speed_norm,
+            motor_norm: motor_hz_avg / r.motor_hz,
+            efficiency_norm: efficiency / r.efficiency,
+            pe: inp.pe,
+            max_stretch: inp.max_stretch,
+            links_destroyed: inp.links_destroyed,
+            body_in,
+            flagellum_in,
+            exited,
+            location: location as u8,
+            coupling_iterations: inp.sol.iterations,
+        }
+    }
+
+    pub fn mean_speed_norm(&self) -> Option<f64> {
+        (self.integral_time > 0.0).then(|| self.speed_integral / self.integral_time)
+    }
+
+    pub fn mean_pe(&self) -> Option<f64> {
+        (self.integral_time > 0.0).then(|| self.pe_integral / self.integral_time)
+    }
+}

@@ -1,0 +1,263 @@
+//! The coupled simulation (SPEC §9–10): state, right-hand side, run loop, metrics,
+//! checkpoints.
+
+pub mod checkpoint;
+pub mod dynamics;
+pub mod metrics;
+pub mod run;
+
+use glam::DVec3;
+
+use crate::backend::cpu::CpuEvaluator;
+use crate::backend::Evaluator;
+use crate::bem::swimmer::newtonian_metrics;
+use crate::config::LoadedConfig;
+use crate::error::{Error, Result};
+use crate::network::repulsion::Repulsion;
+use crate::network::{Links, Network};
+use crate::ode::{Dopri5, Rhs};
+use crate::solve::{CoupledSolution, CoupledSystem};
+use dynamics::{centre, orientations, Dynamics, Layout, Work};
+use metrics::{MetricsSetup, MetricsState, NewtonianRef, Row, RowInput};
+
+/// The evaluator a config asks for.
+pub fn evaluator(backend: &str, source: &str) -> Result<Box<dyn Evaluator>> {
+    match backend {
+        "cpu" | "auto" => Ok(Box::new(CpuEvaluator::default())),
+        "gpu" => Err(Error::Config {
+            file: source.into(),
+            message: "run.backend = \"gpu\": this build of swimnet has no GPU backend yet; use \
+                      \"cpu\" (or \"auto\", which takes the CPU when no GPU backend exists)"
+                .into(),
+        }),
+        other => Err(Error::Config {
+            file: source.into(),
+            message: format!("run.backend = {other:?}: expected cpu, gpu or auto"),
+        }),
+    }
+}
+
+/// A key that identifies what the Newtonian reference depends on.
+pub fn geometry_key(cfg: &LoadedConfig) -> String {
+    let c = &cfg.config;
+    let text = format!(
+        "{}|{}|{}|{}",
+        toml::to_string(&c.fluid).unwrap_or_default(),
+        toml::to_string(&c.swimmer).unwrap_or_default(),
+        toml::to_string(&c.mesh).unwrap_or_default(),
+        toml::to_string(&c.quadrature).unwrap_or_default()
+    );
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// A simulation in progress.
+pub struct Simulation {
+    pub cfg: LoadedConfig,
+    pub dynamics: Dynamics,
+    pub integrator: Dopri5,
+    pub t: f64,
+    pub y: Vec<f64>,
+    pub reference: NewtonianRef,
+    pub metrics: MetricsState,
+    /// The initial network's bounding box.
+    pub network_box: Option<(DVec3, DVec3)>,
+    /// (1 + δ_r) R_S when dissolution is on.
+    pub dissolution_radius: Option<f64>,
+}
+
+impl Simulation {
+    /// Build everything: meshes, network, factorizations, Newtonian reference (unless a
+    /// cached one with the right key is given), initial state.
+    pub fn new(cfg: LoadedConfig, cached: Option<NewtonianRef>) -> Result<Self> {
+        let c = cfg.config.clone();
+        let eval = evaluator(&c.run.backend, &cfg.source)?;
+        let model = crate::swimmer::model(&cfg)?;
+        let network = crate::network::from_config(&cfg)?
+            .unwrap_or_else(|| Network::new(Vec::new(), Vec::new(), Links::default()));
+        let r_s = c.swimmer.body_radius;
+        // No node may start inside the body.
+        for (k, p) in network.positions.iter().enumerate() {
+            if p.length() <= r_s {
+                return Err(Error::Config {
+                    file: cfg.source.clone(),
+                    message: format!(
+                        "network node {k} at {p} lies inside the body (radius {r_s} μm about the origin)"
+                    ),
+                });
+            }
+        }
+        let anchors: Vec<usize> = (0..network.node_count()).filter(|&k| network.anchored[k]).collect();
+        let anchor_pos: Vec<DVec3> = anchors.iter().map(|&a| network.positions[a]).collect();
+        let system = CoupledSystem::new(
+            model,
+            eval.as_ref(),
+            c.swimmer.motor_torque,
+            c.network.epsilon,
+            &anchor_pos,
+            anchors.clone(),
+            c.run.coupling,
+        );
+        let key = geometry_key(&cfg);
+        let reference = match cached {
+            Some(r) if r.key == key => r,
+            _ => {
+                let sol = system.newtonian()?;
+                let m = newtonian_metrics(&system.model, &sol, r_s, c.swimmer.motor_torque);
+                NewtonianRef {
+                    key,
+                    speed_um_s: m.speed_um_s,
+                    motor_hz: m.motor_hz,
+                    body_hz: m.body_hz,
+                    body_period_s: m.body_period_s,
+                    efficiency: m.efficiency,
+                }
+            }
+        };
+        let layout = Layout {
+            nodes: network.node_count(),
+            links: network.links.len(),
+        };
+        let mut y = vec![0.0; layout.dim()];
+        y[6] = 1.0; // identity quaternion (x, y, z, w)
+        for (k, p) in network.positions.iter().enumerate() {
+            y[Layout::POS + 3 * k..Layout::POS + 3 * k + 3].copy_from_slice(&p.to_array());
+        }
+        y[layout.rest()..].copy_from_slice(&network.links.rest_length);
+        let network_box = (network.node_count() > 0).then(|| network.bbox());
+        let dissolution_radius = c
+            .network
+            .dissolution
+            .then(|| (1.0 + c.network.dissolution_distance) * r_s);
+        let dynamics = Dynamics {
+            system,
+            repulsion: Repulsion {
+                centre: DVec3::ZERO,
+                body_radius: r_s,
+                decay_length: c.network.decay_or_default(r_s),
+            },
+            anchor_force: vec![DVec3::ZERO; anchors.len()],
+            network,
+            eval,
+            layout,
+            last: CoupledSolution::default(),
+            work: Work::default(),
+        };
+        Ok(Simulation {
+            integrator: Dopri5::new(layout.dim(), c.run.ode),
+            cfg,
+            dynamics,
+            t: 0.0,
+            y,
+            reference,
+            metrics: MetricsState::new(),
+            network_box,
+            dissolution_radius,
+        })
+    }
+
+    /// Make sure the latest solution is the one at the current state (evaluates once if not).
+    pub fn prime(&mut self) -> Result<()> {
+        let mut dy = vec![0.0; self.y.len()];
+        self.dynamics.eval(self.t, &self.y, &mut dy)?;
+        if self.integrator.state.fsal.is_none() {
+            self.integrator.state.fsal = Some(dy);
+            self.integrator.state.evaluations += 1;
+        }
+        Ok(())
+    }
+
+    /// One accepted step, not beyond `t_max`, then the checks of the state and dissolution.
+    /// Returns the number of links destroyed in this step.
+    pub fn step(&mut self, t_max: f64) -> Result<usize> {
+        self.integrator.step(&mut self.dynamics, &mut self.t, &mut self.y, t_max)?;
+        let x = centre(&self.y);
+        let r_s = self.dynamics.repulsion.body_radius;
+        let net = &self.dynamics.network;
+        for k in 0..net.node_count() {
+            if net.anchored[k] {
+                continue;
+            }
+            let o = Layout::POS + 3 * k;
+            let p = DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2]);
+            let d = (p - x).length();
+            if d < r_s {
+                return Err(Error::Solve(format!(
+                    "network node {k} entered the body at t = {:.6e} s (distance {d:.6} μm from \
+                     the centre, R_S = {r_s} μm): tighten run.ode tolerances or check the network",
+                    self.t
+                )));
+            }
+        }
+        let mut destroyed = 0;
+        if let Some(radius) = self.dissolution_radius {
+            let n = self.dynamics.layout.nodes;
+            let pos = &mut self.dynamics.work.pos;
+            pos.resize(n, DVec3::ZERO);
+            for (k, p) in pos.iter_mut().enumerate() {
+                let o = Layout::POS + 3 * k;
+                *p = DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2]);
+            }
+            destroyed = self.dynamics.network.dissolve(pos, x, radius);
+            if destroyed > 0 {
+                self.integrator.restart();
+            }
+        }
+        Ok(destroyed)
+    }
+
+    /// Swimmer nodes in the lab frame (body first, then flagellum).
+    pub fn swimmer_nodes_lab(&self) -> Vec<DVec3> {
+        let (_, rf) = orientations(&self.y);
+        let x = centre(&self.y);
+        self.dynamics.system.model.nodes().iter().map(|&p| x + rf * p).collect()
+    }
+
+    /// The output row at the current time (the latest solution must be current).
+    pub fn row(&mut self) -> Row {
+        let (q, _) = orientations(&self.y);
+        let x = centre(&self.y);
+        let lab = self.swimmer_nodes_lab();
+        let nb = self.dynamics.system.model.n_body_nodes;
+        let r_s = self.dynamics.repulsion.body_radius;
+        let aabb = |pts: &[DVec3]| {
+            pts.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), p| (a.min(*p), b.max(*p)))
+        };
+        let d = &self.dynamics;
+        let n = d.layout.nodes;
+        let pos: Vec<DVec3> = (0..n)
+            .map(|k| {
+                let o = Layout::POS + 3 * k;
+                DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2])
+            })
+            .collect();
+        let rest = &self.y[d.layout.rest()..];
+        let pe = d.network.potential_energy(&pos, rest);
+        let max_stretch = d.network.max_relative_stretch(&pos);
+        let inp = RowInput {
+            t: self.t,
+            x,
+            q,
+            theta_f: self.y[7],
+            sol: &d.last,
+            pe,
+            max_stretch,
+            links_destroyed: d.network.destroyed_count(),
+            body_box: (x - DVec3::splat(r_s), x + DVec3::splat(r_s)),
+            flagellum_box: aabb(&lab[nb..]),
+        };
+        let setup = MetricsSetup {
+            reference: &self.reference,
+            network_box: self.network_box,
+            viscosity: self.cfg.config.fluid.viscosity,
+            body_radius: r_s,
+            motor_torque: self.cfg.config.swimmer.motor_torque,
+            break_free_tolerance: self.cfg.config.run.break_free_tolerance,
+        };
+        self.metrics.row(&setup, &inp)
+    }
+}
