@@ -174,25 +174,10 @@ impl Simulation {
     /// One accepted step, not beyond `t_max`, then the checks of the state and dissolution.
     /// Returns the number of links destroyed in this step.
     pub fn step(&mut self, t_max: f64) -> Result<usize> {
+        self.check_nodes()?;
         self.integrator.step(&mut self.dynamics, &mut self.t, &mut self.y, t_max)?;
+        self.check_nodes()?;
         let x = centre(&self.y);
-        let r_s = self.dynamics.repulsion.body_radius;
-        let net = &self.dynamics.network;
-        for k in 0..net.node_count() {
-            if net.anchored[k] {
-                continue;
-            }
-            let o = Layout::POS + 3 * k;
-            let p = DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2]);
-            let d = (p - x).length();
-            if d < r_s {
-                return Err(Error::Solve(format!(
-                    "network node {k} entered the body at t = {:.6e} s (distance {d:.6} μm from \
-                     the centre, R_S = {r_s} μm): tighten run.ode tolerances or check the network",
-                    self.t
-                )));
-            }
-        }
         let mut destroyed = 0;
         if let Some(radius) = self.dissolution_radius {
             let n = self.dynamics.layout.nodes;
@@ -208,6 +193,28 @@ impl Simulation {
             }
         }
         Ok(destroyed)
+    }
+
+    /// Stop with a diagnosis when a free node is inside the body.
+    fn check_nodes(&self) -> Result<()> {
+        let x = centre(&self.y);
+        let r_s = self.dynamics.repulsion.body_radius;
+        let net = &self.dynamics.network;
+        for k in 0..net.node_count() {
+            if net.anchored[k] {
+                continue;
+            }
+            let o = Layout::POS + 3 * k;
+            let d = (DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2]) - x).length();
+            if d < r_s {
+                return Err(Error::Solve(format!(
+                    "network node {k} entered the body at t = {:.6e} s (distance {d:.6} μm from \
+                     the centre, R_S = {r_s} μm): tighten run.ode tolerances or check the network",
+                    self.t
+                )));
+            }
+        }
+        Ok(())
     }
 
     /// Swimmer nodes in the lab frame (body first, then flagellum).

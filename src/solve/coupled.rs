@@ -25,7 +25,8 @@ use crate::kernel::cortez2005::point_block;
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CoupledParams {
-    /// Stop when |Δf_A| ≤ tolerance·|f_A| (or |f_A| is below 1e-300).
+    /// Stop when |Δf_A| ≤ tolerance·|f_A|, or when the change has stopped falling (round-off)
+    /// below 1000·tolerance.
     pub tolerance: f64,
     pub max_iterations: usize,
 }
@@ -170,6 +171,7 @@ impl CoupledSystem {
         sc.u_a.resize(ns, DVec3::ZERO);
         sc.v_anchor.resize(na, DVec3::ZERO);
         let mut iterations = 0;
+        let mut previous_change = f64::INFINITY;
         let sol = loop {
             iterations += 1;
             if na > 0 {
@@ -199,14 +201,19 @@ impl CoupledSystem {
             if !(diff.is_finite() && norm.is_finite()) {
                 return Err(Error::Solve("the anchor forces are not finite".into()));
             }
-            if diff <= self.params.tolerance.powi(2) * norm.max(1e-300) {
+            let change = (diff / norm.max(1e-300)).sqrt();
+            if change <= self.params.tolerance {
                 break sol;
             }
+            // Round-off floor: the change has stopped falling, within 1000× the tolerance.
+            if iterations >= 3 && change >= 0.5 * previous_change && change <= 1e3 * self.params.tolerance {
+                break sol;
+            }
+            previous_change = change;
             if iterations >= self.params.max_iterations {
                 return Err(Error::Solve(format!(
                     "the swimmer–anchor coupling did not converge in {} iterations (relative change {:.3e})",
-                    iterations,
-                    (diff / norm.max(1e-300)).sqrt()
+                    iterations, change
                 )));
             }
         };

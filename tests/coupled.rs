@@ -1,0 +1,272 @@
+//! The coupled swimmer–network solve at one instant (SPEC §7) and the time evolution
+//! (SPEC §9), on coarse cases.
+
+mod common;
+
+use glam::{DMat3, DVec3};
+use swimnet::backend::cpu::CpuEvaluator;
+use swimnet::backend::Evaluator;
+use swimnet::bem::swimmer::SwimmerModel;
+use swimnet::config::{Config, LoadedConfig};
+use swimnet::network::lattice::{lattice, LatticeSpec};
+use swimnet::network::repulsion::{default_decay_length, Repulsion};
+use swimnet::network::Network;
+use swimnet::sim::Simulation;
+use swimnet::solve::{CoupledParams, CoupledSolution, CoupledSystem, Instant};
+
+const RS: f64 = 0.6204;
+const TAU: f64 = 1000.0;
+
+fn coarse_config() -> LoadedConfig {
+    let mut c = Config::default();
+    c.mesh.body_vertices = 42;
+    c.mesh.flagellum_around = 4;
+    c.mesh.flagellum_along = 24;
+    LoadedConfig { config: c, ..LoadedConfig::builtin() }
+}
+
+fn coarse_model() -> SwimmerModel {
+    swimnet::swimmer::model(&coarse_config()).unwrap()
+}
+
+fn system(model: SwimmerModel, net: &Network) -> CoupledSystem {
+    let anchors: Vec<usize> = (0..net.node_count()).filter(|&k| net.anchored[k]).collect();
+    let pos: Vec<DVec3> = anchors.iter().map(|&a| net.positions[a]).collect();
+    CoupledSystem::new(model, &CpuEvaluator::default(), TAU, 0.0796, &pos, anchors, CoupledParams::default())
+}
+
+/// A lattice around the swimmer in the middle of a traverse, deformed at random, with one
+/// free node pushed against the body by compressed links (so that repulsion acts).
+struct Case {
+    net: Network,
+    pos: Vec<DVec3>,
+    force: Vec<DVec3>,
+    repulsion: DVec3,
+    centre: DVec3,
+    rotation: DMat3,
+}
+
+fn mid_traverse(stiffness: f64) -> Case {
+    let centre = DVec3::new(1.3, 0.05, -0.03);
+    let rotation = DMat3::from_euler(glam::EulerRot::ZYX, 0.05, -0.04, 2.1);
+    let s = 2.0 * RS;
+    let mut net = lattice(&LatticeSpec {
+        nodes: [3, 4, 4],
+        spacing: s,
+        x0: centre.x - s,
+        stiffness,
+        viscosity: 10.0,
+        perturbation: 0.0,
+        seed: 1,
+        regions: Vec::new(),
+    });
+    let mut rng = swimnet::rng::SplitMix64::new(11);
+    let mut pos = net.positions.clone();
+    for (k, p) in pos.iter_mut().enumerate() {
+        if !net.anchored[k] {
+            *p += DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * 0.1;
+        }
+    }
+    // the free node nearest the body, moved to 0.004 μm from its surface, with long rest
+    // lengths on its links so that they push it inward
+    let k = (0..pos.len())
+        .filter(|&k| !net.anchored[k])
+        .min_by(|&a, &b| (pos[a] - centre).length().total_cmp(&(pos[b] - centre).length()))
+        .unwrap();
+    let n = (pos[k] - centre).normalize();
+    pos[k] = centre + n * (RS + 0.004);
+    for (l, s) in net.node_links(k).collect::<Vec<_>>() {
+        let _ = s;
+        net.links.rest_length[l] *= 1.6;
+    }
+    for p in &pos {
+        assert!((*p - centre).length() > RS);
+    }
+    let mut lf = vec![DVec3::ZERO; net.links.len()];
+    net.link_forces(&pos, &net.links.rest_length, &mut lf);
+    let mut g = vec![DVec3::ZERO; pos.len()];
+    net.node_forces(&lf, &mut g);
+    let rep = Repulsion { centre, body_radius: RS, decay_length: default_decay_length(RS) };
+    let mut fr = vec![DVec3::ZERO; pos.len()];
+    let repulsion = net.repulsion(&pos, &lf, &rep, &mut fr);
+    let force: Vec<DVec3> = g.iter().zip(&fr).map(|(a, b)| *a + *b).collect();
+    Case { net, pos, force, repulsion, centre, rotation }
+}
+
+fn instant(c: &Case) -> Instant<'_> {
+    Instant {
+        centre: c.centre,
+        rotation: c.rotation,
+        positions: &c.pos,
+        node_force: &c.force,
+        repulsion_total: c.repulsion,
+    }
+}
+
+fn fast(sys: &mut CoupledSystem, c: &Case) -> CoupledSolution {
+    let mut fa = vec![DVec3::ZERO; sys.anchors.len()];
+    let mut out = CoupledSolution::default();
+    sys.solve(&CpuEvaluator::default(), &instant(c), &mut fa, &mut out).unwrap();
+    out
+}
+
+fn max_norm(v: &[DVec3]) -> f64 {
+    v.iter().map(|x| x.length()).fold(0.0, f64::max)
+}
+
+#[test]
+fn fast_solve_equals_brute_force_mid_traverse() {
+    let c = mid_traverse(25.0);
+    assert!(c.repulsion.length() > 0.0, "the case must exercise the repulsion");
+    let mut sys = system(coarse_model(), &c.net);
+    let f = fast(&mut sys, &c);
+    let (d, residual) = sys.solve_dense(&CpuEvaluator::default(), &instant(&c)).unwrap();
+    let tol = 1e-9;
+    eprintln!("coupling iterations {}, dense anchor residual {residual:.3e}", f.iterations);
+    assert!((f.velocity - d.velocity).length() <= tol * d.velocity.length(), "{} vs {}", f.velocity, d.velocity);
+    assert!((f.body_rate - d.body_rate).length() <= tol * d.body_rate.length());
+    assert!((f.motor_rate - d.motor_rate).abs() <= tol * d.motor_rate.abs());
+    let vmax = max_norm(&d.node_velocity);
+    let dv: Vec<DVec3> = f.node_velocity.iter().zip(&d.node_velocity).map(|(a, b)| *a - *b).collect();
+    assert!(max_norm(&dv) <= tol * vmax, "node velocities differ by {:.3e} of {vmax:.3e}", max_norm(&dv));
+    let famax = max_norm(&d.anchor_force);
+    let df: Vec<DVec3> = f.anchor_force.iter().zip(&d.anchor_force).map(|(a, b)| *a - *b).collect();
+    assert!(max_norm(&df) <= tol * famax);
+    assert!(residual <= 1e-9 * d.velocity.length());
+}
+
+#[test]
+fn anchors_are_at_rest_and_the_swimmer_is_free_with_repulsion() {
+    let c = mid_traverse(25.0);
+    let model = coarse_model();
+    let mut sys = system(model.clone(), &c.net);
+    let s = fast(&mut sys, &c);
+    // Independently: velocity at each anchor from the lab-frame surface and all point forces.
+    let lab = model.transformed(c.rotation, c.centre);
+    let traction_lab: Vec<DVec3> = s.traction.iter().map(|&f| c.rotation * f).collect();
+    let mut forces = c.force.clone();
+    for (k, &a) in sys.anchors.iter().enumerate() {
+        forces[a] += s.anchor_force[k];
+    }
+    let anchors: Vec<DVec3> = sys.anchors.iter().map(|&a| c.pos[a]).collect();
+    let eval = CpuEvaluator::default();
+    let mut us = vec![DVec3::ZERO; anchors.len()];
+    eval.surface_velocities(&anchors, &lab.surface, &traction_lab, lab.epsilon, 1.0, &mut us);
+    let mut up = vec![DVec3::ZERO; anchors.len()];
+    eval.point_velocities(&anchors, &c.pos, &forces, 0.0796, 1.0, &mut up);
+    let worst = us.iter().zip(&up).map(|(a, b)| (*a + *b).length()).fold(0.0, f64::max);
+    assert!(worst < 1e-9 * s.velocity.length(), "anchor velocity {worst:.3e}");
+    assert!(s.anchor_force.iter().any(|f| f.length() > 0.0));
+    // Force balance with the repulsion, torque balance, motor torque.
+    let w = &model.weights;
+    let (mut force, mut torque, mut motor, mut scale) = (DVec3::ZERO, DVec3::ZERO, 0.0, 0.0);
+    for (i, f) in s.traction.iter().enumerate() {
+        force += *f * w.weight[i];
+        scale += f.length() * w.weight[i].abs();
+        let mo = w.moment[i] - model.centre * w.weight[i];
+        torque += mo.cross(*f);
+        if i >= model.n_body_nodes {
+            motor += model.axis.dot(mo.cross(*f));
+        }
+    }
+    let rep_sw = c.rotation.transpose() * c.repulsion;
+    assert!((force + rep_sw).length() < 1e-10 * scale, "net force {}", force + rep_sw);
+    assert!(torque.length() < 1e-10 * TAU);
+    assert!((motor.abs() - TAU).abs() < 1e-10 * TAU);
+}
+
+#[test]
+fn tracers_leave_the_swimmer_newtonian_and_follow_its_flow() {
+    // E = 0 and no anchors: the network is passive and the swimmer exactly Newtonian.
+    let mut c = mid_traverse(0.0);
+    c.net.anchored.iter_mut().for_each(|a| *a = false);
+    let net = Network::new(c.net.positions.clone(), c.net.anchored.clone(), c.net.links.clone());
+    let mut lf = vec![DVec3::ZERO; net.links.len()];
+    net.link_forces(&c.pos, &net.links.rest_length, &mut lf);
+    assert!(lf.iter().all(|f| *f == DVec3::ZERO));
+    c.force.iter_mut().for_each(|f| *f = DVec3::ZERO);
+    c.repulsion = DVec3::ZERO;
+    let model = coarse_model();
+    let mut sys = system(model.clone(), &net);
+    assert!(sys.anchors.is_empty());
+    let s = fast(&mut sys, &c);
+    let newt = sys.newtonian().unwrap().rotated(c.rotation);
+    assert!((s.velocity - newt.velocity).length() < 1e-10 * newt.velocity.length());
+    assert!((s.body_rate - newt.body_rate).length() < 1e-10 * newt.body_rate.length());
+    // Each tracer moves with the Newtonian swimmer's flow at its position.
+    let lab = model.transformed(c.rotation, c.centre);
+    let mut u = vec![DVec3::ZERO; c.pos.len()];
+    CpuEvaluator::default().surface_velocities(&c.pos, &lab.surface, &newt.traction, lab.epsilon, 1.0, &mut u);
+    let du: Vec<DVec3> = s.node_velocity.iter().zip(&u).map(|(a, b)| *a - *b).collect();
+    assert!(max_norm(&du) < 1e-10 * max_norm(&u), "{:.3e}", max_norm(&du));
+    assert!(max_norm(&u) > 0.1);
+}
+
+fn simulate(mut cfg: LoadedConfig, t_end: f64) -> (Simulation, Vec<swimnet::sim::metrics::Row>) {
+    cfg.config.run.t_end = t_end;
+    let mut sim = Simulation::new(cfg, None).unwrap();
+    sim.prime().unwrap();
+    let mut rows = vec![sim.row()];
+    while sim.t < t_end {
+        sim.step(t_end).unwrap();
+        rows.push(sim.row());
+    }
+    (sim, rows)
+}
+
+fn traverse_config(stiffness: f64, dissolution: bool) -> LoadedConfig {
+    let mut cfg = coarse_config();
+    let n = &mut cfg.config.network;
+    n.nodes = [3, 4, 4];
+    n.stiffness = stiffness;
+    n.viscosity = f64::INFINITY;
+    n.dissolution = dissolution;
+    cfg.config.run.ode.rtol = 1e-5;
+    cfg.config.run.ode.atol = 1e-7;
+    cfg
+}
+
+#[test]
+fn anchored_tracer_lattice_barely_changes_the_swimmer() {
+    // With E = 0 the only effect of the network is that of the anchors held against the
+    // swimmer's flow (SPEC §2 Decision): small at this distance.
+    let (sim, rows) = simulate(traverse_config(0.0, false), 0.02);
+    let last = rows.last().unwrap();
+    let rel = (last.speed - sim.reference.speed_um_s).abs() / sim.reference.speed_um_s;
+    eprintln!("E = 0, anchored lattice: instantaneous speed differs from Newtonian by {:.3} %", 100.0 * rel);
+    assert!(rel < 0.05);
+    assert_eq!(last.pe, 0.0);
+}
+
+#[test]
+fn hookean_network_slows_the_swimmer_and_dissolution_helps() {
+    let t_end = 0.12;
+    let (_, hooke) = simulate(traverse_config(25.0, false), t_end);
+    let (sim_d, diss) = simulate(traverse_config(25.0, true), t_end);
+    let mean = |rows: &[swimnet::sim::metrics::Row]| {
+        let inside: Vec<f64> = rows.iter().filter(|r| r.body_in).map(|r| r.speed).collect();
+        inside.iter().sum::<f64>() / inside.len() as f64
+    };
+    let u_n = sim_d.reference.speed_um_s;
+    let (mh, md) = (mean(&hooke), mean(&diss));
+    let destroyed = sim_d.dynamics.network.destroyed_count();
+    eprintln!("inside the network: Hookean {:.4} × U_N, with dissolution {:.4} × U_N, {destroyed} links destroyed", mh / u_n, md / u_n);
+    assert!(hooke.iter().any(|r| r.body_in));
+    assert!(mh < 0.97 * u_n, "Hookean network: mean speed {mh} vs Newtonian {u_n}");
+    assert!(destroyed > 0);
+    assert!(md > mh, "dissolution {md} vs Hookean {mh}");
+    assert!(hooke.iter().all(|r| r.links_destroyed == 0));
+}
+
+#[test]
+fn a_node_entering_the_body_stops_the_run_with_a_diagnosis() {
+    let mut cfg = traverse_config(25.0, false);
+    cfg.config.run.t_end = 0.01;
+    let mut sim = Simulation::new(cfg, None).unwrap();
+    // put a free node just inside the body
+    let k = (0..sim.dynamics.network.node_count()).find(|&k| !sim.dynamics.network.anchored[k]).unwrap();
+    let o = 8 + 3 * k;
+    sim.y[o..o + 3].copy_from_slice(&[0.5 * RS, 0.0, 0.0]);
+    let e = sim.step(0.01).unwrap_err().to_string();
+    assert!(e.contains(&format!("network node {k} entered the body")), "{e}");
+}

@@ -1,0 +1,146 @@
+//! Run directories end to end: outputs, resumption after a kill, refused checkpoints, a
+//! failing run that keeps its data.
+
+mod common;
+
+use common::swimnet;
+use std::fs;
+use std::path::Path;
+
+const CONFIG: &str = r#"
+[mesh]
+body_vertices = 30
+flagellum_around = 4
+flagellum_along = 16
+
+[network]
+nodes = [2, 4, 4]
+stiffness = 25.0
+viscosity = 1.0
+dissolution = true
+
+[run]
+t_end = 0.04
+output_interval = 0.004
+vtk_interval = 0.02
+checkpoint_interval = 0.008
+
+[run.ode]
+rtol = 1e-5
+atol = 1e-7
+"#;
+
+fn write_config(dir: &Path, text: &str) -> String {
+    let p = dir.join("case.toml");
+    fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    v.as_object_mut().unwrap().remove("wall_seconds");
+    v
+}
+
+#[test]
+fn killed_run_resumes_to_the_same_result() {
+    let d = common::tempdir();
+    let cfg = write_config(d.path(), CONFIG);
+    let a = d.path().join("a");
+    let b = d.path().join("b");
+    let out = swimnet(&["run", &cfg, "--out", a.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The same run, killed after 12 steps (past at least one checkpoint), then resumed.
+    let out = swimnet(&["run", &cfg, "--out", b.to_str().unwrap(), "-q", "--abort-after-steps", "12"]);
+    assert!(!out.status.success(), "the run should have been aborted");
+    assert!(b.join("checkpoint.bin").exists());
+    let partial = summary(&b);
+    assert_eq!(partial["status"], "running");
+    let out = swimnet(&["resume", b.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (sa, sb) = (summary(&a), summary(&b));
+    assert_eq!(sa["status"], "completed");
+    assert_eq!(sa, sb, "summaries differ");
+    assert_eq!(fs::read(a.join("timeseries.csv")).unwrap(), fs::read(b.join("timeseries.csv")).unwrap());
+    // Every output the run promises is there.
+    for f in ["config.toml", "newtonian.json", "run.log", "swimmer.pvd", "network.pvd", "vtk/swimmer_00000.vtu", "vtk/network_00002.vtu"] {
+        assert!(a.join(f).exists(), "{f} missing");
+    }
+    let ts = fs::read_to_string(a.join("timeseries.csv")).unwrap();
+    assert_eq!(ts.lines().count(), 1 + 11, "header and one row per output interval");
+    assert!(ts.lines().next().unwrap().starts_with("t_s,x_um,y_um,z_um,qw"));
+    // The resolved config in the run directory runs again by itself.
+    let again = d.path().join("c");
+    let out = swimnet(&["run", a.join("config.toml").to_str().unwrap(), "--out", again.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(summary(&again), sa);
+    // An existing run is not overwritten without --force.
+    let out = swimnet(&["run", &cfg, "--out", a.to_str().unwrap(), "-q"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("already holds a run"));
+}
+
+#[test]
+fn corrupt_or_truncated_checkpoints_are_refused() {
+    let d = common::tempdir();
+    let mut text = CONFIG.replace("t_end = 0.04", "t_end = 0.008");
+    text = text.replace("checkpoint_interval = 0.008", "checkpoint_interval = 0.004");
+    let cfg = write_config(d.path(), &text);
+    let a = d.path().join("a");
+    let out = swimnet(&["run", &cfg, "--out", a.to_str().unwrap(), "-q"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let ck = fs::read(a.join("checkpoint.bin")).unwrap();
+    fs::write(a.join("checkpoint.bin"), &ck[..ck.len() / 2]).unwrap();
+    let out = swimnet(&["resume", a.to_str().unwrap(), "-q"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("checkpoint.bin") && err.contains("truncated"), "{err}");
+    let mut bad = ck.clone();
+    let n = bad.len();
+    bad[n - 10] ^= 0x5a;
+    fs::write(a.join("checkpoint.bin"), &bad).unwrap();
+    let out = swimnet(&["resume", a.to_str().unwrap(), "-q"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("corrupted"), "{err}");
+    fs::write(a.join("checkpoint.bin"), b"hello").unwrap();
+    let out = swimnet(&["resume", a.to_str().unwrap(), "-q"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a usable checkpoint"));
+    let out = swimnet(&["resume", d.path().join("nothing").to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no checkpoint.bin"));
+}
+
+#[test]
+fn a_failing_run_stops_with_a_diagnosis_and_keeps_its_outputs() {
+    let d = common::tempdir();
+    // h_min larger than any step the integrator can take: the first step fails.
+    let text = CONFIG.replace("atol = 1e-7", "atol = 1e-7\nh_min = 1.0");
+    let cfg = write_config(d.path(), &text);
+    let a = d.path().join("a");
+    let out = swimnet(&["run", &cfg, "--out", a.to_str().unwrap(), "-q"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("time step fell"), "{err}");
+    let s = summary(&a);
+    assert_eq!(s["status"], "failed");
+    assert!(s["message"].as_str().unwrap().contains("time step"));
+    let ts = fs::read_to_string(a.join("timeseries.csv")).unwrap();
+    assert_eq!(ts.lines().count(), 2, "header and the row at t = 0");
+    assert!(fs::read_to_string(a.join("run.log")).unwrap().contains("failed"));
+}
+
+#[test]
+fn bad_run_settings_are_named() {
+    let d = common::tempdir();
+    let cfg = write_config(d.path(), &CONFIG.replace("t_end = 0.04", "t_end = -1"));
+    let out = swimnet(&["run", &cfg, "-q"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(err.contains("case.toml") && err.contains("run.t_end"), "{err}");
+    let cfg = write_config(d.path(), CONFIG);
+    let out = swimnet(&["run", &cfg, "-q", "--backend", "quantum"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("run.backend"));
+    let out = swimnet(&["run", &cfg, "-q", "--backend", "gpu", "--out", d.path().join("g").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(err.contains("no GPU backend"), "{err}");
+}
