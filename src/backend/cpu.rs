@@ -4,6 +4,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::{Evaluator, Targets};
+use crate::bem::element::far_shapes;
 use crate::bem::{Scratch, Surface};
 use crate::kernel::cortez2005::{apply, prefactor};
 
@@ -73,14 +74,32 @@ impl Evaluator for CpuEvaluator {
         assert_eq!(targets.len(), out.len(), "one output per target");
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
+        // The far field as point forces at the far rule's points, computed once per density.
+        let shapes = far_shapes();
+        let far: Vec<[DVec3; 7]> = surface
+            .mesh
+            .elements
+            .par_iter()
+            .enumerate()
+            .map(|(e, el)| {
+                let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
+                surface.far_forces(e, &d, &shapes)
+            })
+            .collect();
         out.par_chunks_mut(self.params.chunk)
             .zip(targets.par_chunks(self.params.chunk))
             .for_each_init(Scratch::default, |scratch, (o, t)| {
                 for (u, &x) in o.iter_mut().zip(t) {
                     let mut acc = DVec3::ZERO;
                     for (e, el) in surface.mesh.elements.iter().enumerate() {
-                        let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
-                        acc += surface.element_velocity(x, e, &d, eps2, scratch);
+                        if surface.is_near(x, e) {
+                            let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
+                            acc += surface.element_velocity(x, e, &d, eps2, scratch);
+                        } else {
+                            for (p, f) in surface.far_points[e].iter().zip(&far[e]) {
+                                acc += apply(x - *p, *f, eps2);
+                            }
+                        }
                     }
                     *u = acc * c;
                 }

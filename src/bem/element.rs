@@ -50,6 +50,15 @@ pub struct Surface {
     pub radii: Vec<f64>,
     pub params: QuadParams,
     pub duffy: DuffyRules,
+    /// The far rule's points on every element and their weights times the area element: the
+    /// geometry of the far field does not depend on the target, so it is computed once.
+    pub far_points: Vec<[DVec3; 7]>,
+    pub far_weights: Vec<[f64; 7]>,
+}
+
+/// The shape functions at the far rule's points (the same on every element).
+pub fn far_shapes() -> [[f64; 6]; 7] {
+    std::array::from_fn(|q| crate::mesh::shape(RADON7[q][0], RADON7[q][1]))
 }
 
 /// Scratch space for one thread.
@@ -63,18 +72,33 @@ impl Surface {
     pub fn new(mesh: Mesh, params: QuadParams) -> Self {
         let geoms: Vec<ElementGeom> = (0..mesh.elements.len()).map(|e| mesh.element(e)).collect();
         let (centres, radii) = geoms.iter().map(|g| g.centre_radius()).unzip();
+        let (far_points, far_weights) = geoms
+            .iter()
+            .map(|g| {
+                let mut pts = [DVec3::ZERO; 7];
+                let mut w = [0.0; 7];
+                for (q, p) in RADON7.iter().enumerate() {
+                    let (x, _, j) = g.eval(p[0], p[1]);
+                    pts[q] = x;
+                    w[q] = p[2] * j;
+                }
+                (pts, w)
+            })
+            .unzip();
         Surface {
             mesh,
             geoms,
             centres,
             radii,
+            far_points,
+            far_weights,
             duffy: DuffyRules::new(params.singular_order),
             params,
         }
     }
 
     #[inline]
-    fn is_near(&self, x: DVec3, e: usize) -> bool {
+    pub fn is_near(&self, x: DVec3, e: usize) -> bool {
         (x - self.centres[e]).length() < self.params.near_factor * self.radii[e]
     }
 
@@ -122,18 +146,36 @@ impl Surface {
             )
             .0
         } else {
+            let shapes = far_shapes();
             let mut acc = [0.0; 36];
-            for p in RADON7.iter() {
-                let v = integrand(p[0], p[1]);
-                for c in 0..36 {
-                    acc[c] += p[2] * v[c];
+            for q in 0..7 {
+                let st = sym_tensor(x - self.far_points[e][q], eps2);
+                let w = self.far_weights[e][q];
+                for k in 0..6 {
+                    let wk = w * shapes[q][k];
+                    for c in 0..6 {
+                        acc[6 * k + c] += wk * st[c];
+                    }
                 }
             }
             acc
         }
     }
 
-    /// ∫_e 8πμ S_ε(x − ξ) f(ξ) dS with f = Σ_k N_k f_k, for a target that is not a node.
+    /// The far rule's point forces of a nodal density on element e: F_q = w_q J_q f(ξ_q).
+    /// With them the far-field velocity of the element is Σ_q S_ε(x − ξ_q) F_q.
+    pub fn far_forces(&self, e: usize, density: &[DVec3; 6], shapes: &[[f64; 6]; 7]) -> [DVec3; 7] {
+        std::array::from_fn(|q| {
+            let mut f = DVec3::ZERO;
+            for k in 0..6 {
+                f += density[k] * shapes[q][k];
+            }
+            f * self.far_weights[e][q]
+        })
+    }
+
+    /// ∫_e 8πμ S_ε(x − ξ) f(ξ) dS with f = Σ_k N_k f_k, for a target that is not a node
+    /// (the far field included; [`Surface::far_forces`] gives a faster far field).
     pub fn element_velocity(
         &self,
         x: DVec3,

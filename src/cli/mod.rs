@@ -1,5 +1,6 @@
 //! The command line: one file per subcommand; errors are returned to main, which prints them.
 
+pub mod bench;
 pub mod mesh;
 pub mod network;
 pub mod newtonian;
@@ -33,6 +34,8 @@ pub enum Command {
     Run(run::Args),
     /// Continue a killed or stopped run from its checkpoint.
     Resume(run::ResumeArgs),
+    /// Time the right-hand side (fast and brute-force paths) and project a whole run.
+    Bench(bench::Args),
 }
 
 pub fn run(cli: Cli) -> swimnet::Result<()> {
@@ -43,6 +46,7 @@ pub fn run(cli: Cli) -> swimnet::Result<()> {
         Some(Command::Network(a)) => network::run(a),
         Some(Command::Run(a)) => run::run(a),
         Some(Command::Resume(a)) => run::resume_cmd(a),
+        Some(Command::Bench(a)) => bench::run(a),
         None => run::demo(),
     }
 }

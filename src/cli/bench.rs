@@ -1,0 +1,123 @@
+use std::path::PathBuf;
+use std::time::Instant;
+
+use swimnet::config::LoadedConfig;
+use swimnet::ode::Rhs;
+use swimnet::sim::dynamics::Layout;
+use swimnet::sim::Simulation;
+use swimnet::solve::Instant as Inst;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A TOML config (default: the built-in paper-resolution case).
+    pub config: Option<PathBuf>,
+    /// cpu, gpu or auto (overrides run.backend).
+    #[arg(long)]
+    pub backend: Option<String>,
+    /// Fast right-hand sides to time (the median is reported).
+    #[arg(long, default_value_t = 7)]
+    pub repeat: usize,
+    /// Print JSON with keys rhs_ms_fast, rhs_ms_bruteforce, ratio, rhs_per_rotation,
+    /// projected_run_s (and more).
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+pub fn run(a: Args) -> swimnet::Result<()> {
+    let mut cfg = LoadedConfig::load(a.config.as_deref())?;
+    if let Some(b) = a.backend {
+        cfg.config.run.backend = b;
+        cfg.config.validate(&cfg.source.clone())?;
+    }
+    let t0 = Instant::now();
+    let mut sim = Simulation::new(cfg.clone(), None)?;
+    let setup_s = t0.elapsed().as_secs_f64();
+    // The swimmer in the middle of a traverse: body centre 1.5 spacings past the first layer.
+    if let Some((lo, _)) = sim.network_box {
+        let s = cfg.config.network.spacing_or_default(cfg.config.swimmer.body_radius);
+        sim.y[0] = lo.x + 1.5 * s;
+    }
+    let n = sim.y.len();
+    let mut dy = vec![0.0; n];
+    let y = sim.y.clone();
+    sim.dynamics.eval(0.0, &y, &mut dy)?; // warm start of the coupling, as in a run
+    let mut times = Vec::new();
+    let mut iterations = 0;
+    for _ in 0..a.repeat.max(1) {
+        let t = Instant::now();
+        sim.dynamics.eval(0.0, &y, &mut dy)?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        iterations = sim.dynamics.last.iterations;
+    }
+    let fast_ms = median(times);
+    // Brute force: forces, then the whole dense system assembled and solved, then the rates.
+    let t = Instant::now();
+    let total = sim.dynamics.forces(&y);
+    let (q, rf) = swimnet::sim::dynamics::orientations(&y);
+    let _ = q;
+    let inst = Inst {
+        centre: swimnet::sim::dynamics::centre(&y),
+        rotation: rf,
+        positions: &sim.dynamics.work.pos,
+        node_force: &sim.dynamics.work.node_force,
+        repulsion_total: total,
+    };
+    let (dense, _) = sim.dynamics.system.solve_dense(sim.dynamics.eval.as_ref(), &inst)?;
+    let mut rates = vec![0.0; sim.dynamics.layout.links];
+    sim.dynamics
+        .network
+        .rest_length_rates(&sim.dynamics.work.pos, &y[sim.dynamics.layout.rest()..], &mut rates);
+    let brute_ms = t.elapsed().as_secs_f64() * 1e3;
+    let agree = (dense.velocity - sim.dynamics.last.velocity).length() / dense.velocity.length();
+    // Steps and right-hand sides per flagellar (motor) rotation at the configured tolerances.
+    let period = 1.0 / sim.reference.motor_hz;
+    sim.integrator.state = Default::default();
+    sim.prime()?;
+    let (e0, s0) = (sim.integrator.state.evaluations, sim.integrator.state.accepted);
+    let t = Instant::now();
+    while sim.t < period {
+        sim.step(period)?;
+    }
+    let rotation_s = t.elapsed().as_secs_f64();
+    let rhs_per_rotation = (sim.integrator.state.evaluations - e0) as f64;
+    let steps_per_rotation = (sim.integrator.state.accepted - s0) as f64;
+    let rotations = cfg.config.run.t_end * sim.reference.motor_hz;
+    let projected = rotations * rotation_s;
+    let v = serde_json::json!({
+        "backend": sim.dynamics.eval.name(),
+        "swimmer_nodes": sim.dynamics.system.model.nodes().len(),
+        "network_nodes": sim.dynamics.layout.nodes,
+        "anchors": sim.dynamics.system.anchors.len(),
+        "setup_s": setup_s,
+        "rhs_ms_fast": fast_ms,
+        "rhs_ms_bruteforce": brute_ms,
+        "ratio": brute_ms / fast_ms,
+        "coupling_iterations": iterations,
+        "fast_vs_bruteforce_velocity_rel": agree,
+        "rhs_per_rotation": rhs_per_rotation,
+        "steps_per_rotation": steps_per_rotation,
+        "rotation_wall_s": rotation_s,
+        "projected_run_s": projected,
+        "t_end_s": cfg.config.run.t_end,
+        "state_dim": n,
+        "layout_pos_offset": Layout::POS,
+    });
+    if a.json {
+        println!("{v}");
+    } else {
+        println!("swimnet bench ({}; {})", cfg.source, v["backend"].as_str().unwrap_or(""));
+        println!("  swimmer nodes {}, network nodes {} ({} anchors); setup (assemble + factor) {:.2} s", v["swimmer_nodes"], v["network_nodes"], v["anchors"], setup_s);
+        println!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations)");
+        println!("  one right-hand side, brute force   {brute_ms:10.2} ms");
+        println!("  ratio                              {:10.1}", brute_ms / fast_ms);
+        println!("  fast vs brute-force velocity       {agree:10.2e} (relative)");
+        println!("  per flagellar rotation             {rhs_per_rotation} right-hand sides, {steps_per_rotation} steps, {rotation_s:.2} s");
+        println!("  projected run to t = {} s         {:.0} s ({:.1} min)", cfg.config.run.t_end, projected, projected / 60.0);
+    }
+    Ok(())
+}
