@@ -245,7 +245,7 @@ impl LoadedConfig {
         c.mesh.flagellum_around = 4;
         c.mesh.flagellum_along = 26;
         c.network.nodes = [3, 6, 6];
-        c.run.t_end = 0.6;
+        c.run.t_end = 1.1;
         c.run.output_interval = 0.005;
         c.run.vtk_interval = 0.05;
         c.run.checkpoint_interval = 0.05;
@@ -442,20 +442,43 @@ impl Config {
         positive(f, "run.t_end", r.t_end, "time in s")?;
         positive(f, "run.output_interval", r.output_interval, "time in s")?;
         non_negative(f, "run.vtk_interval", r.vtk_interval, "time in s")?;
-        non_negative(f, "run.checkpoint_interval", r.checkpoint_interval, "time in s")?;
-        positive(f, "run.break_free_tolerance", r.break_free_tolerance, "fraction")?;
+        non_negative(
+            f,
+            "run.checkpoint_interval",
+            r.checkpoint_interval,
+            "time in s",
+        )?;
+        positive(
+            f,
+            "run.break_free_tolerance",
+            r.break_free_tolerance,
+            "fraction",
+        )?;
         if !["cpu", "gpu", "auto"].contains(&r.backend.as_str()) {
             return Err(Error::Config {
                 file: f.into(),
-                message: format!("run.backend = {:?}: expected \"cpu\", \"gpu\" or \"auto\"", r.backend),
+                message: format!(
+                    "run.backend = {:?}: expected \"cpu\", \"gpu\" or \"auto\"",
+                    r.backend
+                ),
             });
         }
         positive(f, "run.ode.rtol", r.ode.rtol, "relative tolerance")?;
         positive(f, "run.ode.atol", r.ode.atol, "absolute tolerance")?;
         non_negative(f, "run.ode.h_max", r.ode.h_max, "time step in s")?;
         positive(f, "run.ode.h_min", r.ode.h_min, "time step in s")?;
-        positive(f, "run.coupling.tolerance", r.coupling.tolerance, "relative tolerance")?;
-        at_least(f, "run.coupling.max_iterations", r.coupling.max_iterations, 1)?;
+        positive(
+            f,
+            "run.coupling.tolerance",
+            r.coupling.tolerance,
+            "relative tolerance",
+        )?;
+        at_least(
+            f,
+            "run.coupling.max_iterations",
+            r.coupling.max_iterations,
+            1,
+        )?;
         self.quadrature
             .validate("quadrature.")
             .map_err(|message| Error::Config {

@@ -22,7 +22,10 @@ fn coarse_config() -> LoadedConfig {
     c.mesh.body_vertices = 42;
     c.mesh.flagellum_around = 4;
     c.mesh.flagellum_along = 24;
-    LoadedConfig { config: c, ..LoadedConfig::builtin() }
+    LoadedConfig {
+        config: c,
+        ..LoadedConfig::builtin()
+    }
 }
 
 fn coarse_model() -> SwimmerModel {
@@ -32,7 +35,15 @@ fn coarse_model() -> SwimmerModel {
 fn system(model: SwimmerModel, net: &Network) -> CoupledSystem {
     let anchors: Vec<usize> = (0..net.node_count()).filter(|&k| net.anchored[k]).collect();
     let pos: Vec<DVec3> = anchors.iter().map(|&a| net.positions[a]).collect();
-    CoupledSystem::new(model, &CpuEvaluator::default(), TAU, 0.0796, &pos, anchors, CoupledParams::default())
+    CoupledSystem::new(
+        model,
+        &CpuEvaluator::default(),
+        TAU,
+        0.0796,
+        &pos,
+        anchors,
+        CoupledParams::default(),
+    )
 }
 
 /// A lattice around the swimmer in the middle of a traverse, deformed at random, with one
@@ -64,14 +75,22 @@ fn mid_traverse(stiffness: f64) -> Case {
     let mut pos = net.positions.clone();
     for (k, p) in pos.iter_mut().enumerate() {
         if !net.anchored[k] {
-            *p += DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * 0.1;
+            *p += DVec3::new(
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+            ) * 0.1;
         }
     }
     // the free node nearest the body, moved to 0.004 μm from its surface, with long rest
     // lengths on its links so that they push it inward
     let k = (0..pos.len())
         .filter(|&k| !net.anchored[k])
-        .min_by(|&a, &b| (pos[a] - centre).length().total_cmp(&(pos[b] - centre).length()))
+        .min_by(|&a, &b| {
+            (pos[a] - centre)
+                .length()
+                .total_cmp(&(pos[b] - centre).length())
+        })
         .unwrap();
     let n = (pos[k] - centre).normalize();
     pos[k] = centre + n * (RS + 0.004);
@@ -86,11 +105,22 @@ fn mid_traverse(stiffness: f64) -> Case {
     net.link_forces(&pos, &net.links.rest_length, &mut lf);
     let mut g = vec![DVec3::ZERO; pos.len()];
     net.node_forces(&lf, &mut g);
-    let rep = Repulsion { centre, body_radius: RS, decay_length: default_decay_length(RS) };
+    let rep = Repulsion {
+        centre,
+        body_radius: RS,
+        decay_length: default_decay_length(RS),
+    };
     let mut fr = vec![DVec3::ZERO; pos.len()];
     let repulsion = net.repulsion(&pos, &lf, &rep, &mut fr);
     let force: Vec<DVec3> = g.iter().zip(&fr).map(|(a, b)| *a + *b).collect();
-    Case { net, pos, force, repulsion, centre, rotation }
+    Case {
+        net,
+        pos,
+        force,
+        repulsion,
+        centre,
+        rotation,
+    }
 }
 
 fn instant(c: &Case) -> Instant<'_> {
@@ -106,7 +136,8 @@ fn instant(c: &Case) -> Instant<'_> {
 fn fast(sys: &mut CoupledSystem, c: &Case) -> CoupledSolution {
     let mut fa = vec![DVec3::ZERO; sys.anchors.len()];
     let mut out = CoupledSolution::default();
-    sys.solve(&CpuEvaluator::default(), &instant(c), &mut fa, &mut out).unwrap();
+    sys.solve(&CpuEvaluator::default(), &instant(c), &mut fa, &mut out)
+        .unwrap();
     out
 }
 
@@ -117,20 +148,47 @@ fn max_norm(v: &[DVec3]) -> f64 {
 #[test]
 fn fast_solve_equals_brute_force_mid_traverse() {
     let c = mid_traverse(25.0);
-    assert!(c.repulsion.length() > 0.0, "the case must exercise the repulsion");
+    assert!(
+        c.repulsion.length() > 0.0,
+        "the case must exercise the repulsion"
+    );
     let mut sys = system(coarse_model(), &c.net);
     let f = fast(&mut sys, &c);
-    let (d, residual) = sys.solve_dense(&CpuEvaluator::default(), &instant(&c)).unwrap();
+    let (d, residual) = sys
+        .solve_dense(&CpuEvaluator::default(), &instant(&c))
+        .unwrap();
     let tol = 1e-9;
-    eprintln!("coupling iterations {}, dense anchor residual {residual:.3e}", f.iterations);
-    assert!((f.velocity - d.velocity).length() <= tol * d.velocity.length(), "{} vs {}", f.velocity, d.velocity);
+    eprintln!(
+        "coupling iterations {}, dense anchor residual {residual:.3e}",
+        f.iterations
+    );
+    assert!(
+        (f.velocity - d.velocity).length() <= tol * d.velocity.length(),
+        "{} vs {}",
+        f.velocity,
+        d.velocity
+    );
     assert!((f.body_rate - d.body_rate).length() <= tol * d.body_rate.length());
     assert!((f.motor_rate - d.motor_rate).abs() <= tol * d.motor_rate.abs());
     let vmax = max_norm(&d.node_velocity);
-    let dv: Vec<DVec3> = f.node_velocity.iter().zip(&d.node_velocity).map(|(a, b)| *a - *b).collect();
-    assert!(max_norm(&dv) <= tol * vmax, "node velocities differ by {:.3e} of {vmax:.3e}", max_norm(&dv));
+    let dv: Vec<DVec3> = f
+        .node_velocity
+        .iter()
+        .zip(&d.node_velocity)
+        .map(|(a, b)| *a - *b)
+        .collect();
+    assert!(
+        max_norm(&dv) <= tol * vmax,
+        "node velocities differ by {:.3e} of {vmax:.3e}",
+        max_norm(&dv)
+    );
     let famax = max_norm(&d.anchor_force);
-    let df: Vec<DVec3> = f.anchor_force.iter().zip(&d.anchor_force).map(|(a, b)| *a - *b).collect();
+    let df: Vec<DVec3> = f
+        .anchor_force
+        .iter()
+        .zip(&d.anchor_force)
+        .map(|(a, b)| *a - *b)
+        .collect();
     assert!(max_norm(&df) <= tol * famax);
     assert!(residual <= 1e-9 * d.velocity.length());
 }
@@ -151,11 +209,25 @@ fn anchors_are_at_rest_and_the_swimmer_is_free_with_repulsion() {
     let anchors: Vec<DVec3> = sys.anchors.iter().map(|&a| c.pos[a]).collect();
     let eval = CpuEvaluator::default();
     let mut us = vec![DVec3::ZERO; anchors.len()];
-    eval.surface_velocities(&anchors, &lab.surface, &traction_lab, lab.epsilon, 1.0, &mut us);
+    eval.surface_velocities(
+        &anchors,
+        &lab.surface,
+        &traction_lab,
+        lab.epsilon,
+        1.0,
+        &mut us,
+    );
     let mut up = vec![DVec3::ZERO; anchors.len()];
     eval.point_velocities(&anchors, &c.pos, &forces, 0.0796, 1.0, &mut up);
-    let worst = us.iter().zip(&up).map(|(a, b)| (*a + *b).length()).fold(0.0, f64::max);
-    assert!(worst < 1e-9 * s.velocity.length(), "anchor velocity {worst:.3e}");
+    let worst = us
+        .iter()
+        .zip(&up)
+        .map(|(a, b)| (*a + *b).length())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 1e-9 * s.velocity.length(),
+        "anchor velocity {worst:.3e}"
+    );
     assert!(s.anchor_force.iter().any(|f| f.length() > 0.0));
     // Force balance with the repulsion, torque balance, motor torque.
     let w = &model.weights;
@@ -170,7 +242,11 @@ fn anchors_are_at_rest_and_the_swimmer_is_free_with_repulsion() {
         }
     }
     let rep_sw = c.rotation.transpose() * c.repulsion;
-    assert!((force + rep_sw).length() < 1e-10 * scale, "net force {}", force + rep_sw);
+    assert!(
+        (force + rep_sw).length() < 1e-10 * scale,
+        "net force {}",
+        force + rep_sw
+    );
     assert!(torque.length() < 1e-10 * TAU);
     assert!((motor.abs() - TAU).abs() < 1e-10 * TAU);
 }
@@ -180,7 +256,11 @@ fn tracers_leave_the_swimmer_newtonian_and_follow_its_flow() {
     // E = 0 and no anchors: the network is passive and the swimmer exactly Newtonian.
     let mut c = mid_traverse(0.0);
     c.net.anchored.iter_mut().for_each(|a| *a = false);
-    let net = Network::new(c.net.positions.clone(), c.net.anchored.clone(), c.net.links.clone());
+    let net = Network::new(
+        c.net.positions.clone(),
+        c.net.anchored.clone(),
+        c.net.links.clone(),
+    );
     let mut lf = vec![DVec3::ZERO; net.links.len()];
     net.link_forces(&c.pos, &net.links.rest_length, &mut lf);
     assert!(lf.iter().all(|f| *f == DVec3::ZERO));
@@ -196,9 +276,25 @@ fn tracers_leave_the_swimmer_newtonian_and_follow_its_flow() {
     // Each tracer moves with the Newtonian swimmer's flow at its position.
     let lab = model.transformed(c.rotation, c.centre);
     let mut u = vec![DVec3::ZERO; c.pos.len()];
-    CpuEvaluator::default().surface_velocities(&c.pos, &lab.surface, &newt.traction, lab.epsilon, 1.0, &mut u);
-    let du: Vec<DVec3> = s.node_velocity.iter().zip(&u).map(|(a, b)| *a - *b).collect();
-    assert!(max_norm(&du) < 1e-10 * max_norm(&u), "{:.3e}", max_norm(&du));
+    CpuEvaluator::default().surface_velocities(
+        &c.pos,
+        &lab.surface,
+        &newt.traction,
+        lab.epsilon,
+        1.0,
+        &mut u,
+    );
+    let du: Vec<DVec3> = s
+        .node_velocity
+        .iter()
+        .zip(&u)
+        .map(|(a, b)| *a - *b)
+        .collect();
+    assert!(
+        max_norm(&du) < 1e-10 * max_norm(&u),
+        "{:.3e}",
+        max_norm(&du)
+    );
     assert!(max_norm(&u) > 0.1);
 }
 
@@ -233,7 +329,10 @@ fn anchored_tracer_lattice_barely_changes_the_swimmer() {
     let (sim, rows) = simulate(traverse_config(0.0, false), 0.02);
     let last = rows.last().unwrap();
     let rel = (last.speed - sim.reference.speed_um_s).abs() / sim.reference.speed_um_s;
-    eprintln!("E = 0, anchored lattice: instantaneous speed differs from Newtonian by {:.3} %", 100.0 * rel);
+    eprintln!(
+        "E = 0, anchored lattice: instantaneous speed differs from Newtonian by {:.3} %",
+        100.0 * rel
+    );
     assert!(rel < 0.05);
     assert_eq!(last.pe, 0.0);
 }
@@ -252,7 +351,10 @@ fn hookean_network_slows_the_swimmer_and_dissolution_helps() {
     let destroyed = sim_d.dynamics.network.destroyed_count();
     eprintln!("inside the network: Hookean {:.4} × U_N, with dissolution {:.4} × U_N, {destroyed} links destroyed", mh / u_n, md / u_n);
     assert!(hooke.iter().any(|r| r.body_in));
-    assert!(mh < 0.97 * u_n, "Hookean network: mean speed {mh} vs Newtonian {u_n}");
+    assert!(
+        mh < 0.97 * u_n,
+        "Hookean network: mean speed {mh} vs Newtonian {u_n}"
+    );
     assert!(destroyed > 0);
     assert!(md > mh, "dissolution {md} vs Hookean {mh}");
     assert!(hooke.iter().all(|r| r.links_destroyed == 0));
@@ -264,9 +366,14 @@ fn a_node_entering_the_body_stops_the_run_with_a_diagnosis() {
     cfg.config.run.t_end = 0.01;
     let mut sim = Simulation::new(cfg, None).unwrap();
     // put a free node just inside the body
-    let k = (0..sim.dynamics.network.node_count()).find(|&k| !sim.dynamics.network.anchored[k]).unwrap();
+    let k = (0..sim.dynamics.network.node_count())
+        .find(|&k| !sim.dynamics.network.anchored[k])
+        .unwrap();
     let o = 8 + 3 * k;
     sim.y[o..o + 3].copy_from_slice(&[0.5 * RS, 0.0, 0.0]);
     let e = sim.step(0.01).unwrap_err().to_string();
-    assert!(e.contains(&format!("network node {k} entered the body")), "{e}");
+    assert!(
+        e.contains(&format!("network node {k} entered the body")),
+        "{e}"
+    );
 }

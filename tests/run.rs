@@ -37,7 +37,8 @@ fn write_config(dir: &Path, text: &str) -> String {
 }
 
 fn summary(dir: &Path) -> serde_json::Value {
-    let mut v: serde_json::Value = serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     v.as_object_mut().unwrap().remove("wall_seconds");
     v
 }
@@ -49,30 +50,75 @@ fn killed_run_resumes_to_the_same_result() {
     let a = d.path().join("a");
     let b = d.path().join("b");
     let out = swimnet(&["run", &cfg, "--out", a.to_str().unwrap(), "-q"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     // The same run, killed after 12 steps (past at least one checkpoint), then resumed.
-    let out = swimnet(&["run", &cfg, "--out", b.to_str().unwrap(), "-q", "--abort-after-steps", "12"]);
+    let out = swimnet(&[
+        "run",
+        &cfg,
+        "--out",
+        b.to_str().unwrap(),
+        "-q",
+        "--abort-after-steps",
+        "12",
+    ]);
     assert!(!out.status.success(), "the run should have been aborted");
     assert!(b.join("checkpoint.bin").exists());
     let partial = summary(&b);
     assert_eq!(partial["status"], "running");
     let out = swimnet(&["resume", b.to_str().unwrap(), "-q"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let (sa, sb) = (summary(&a), summary(&b));
     assert_eq!(sa["status"], "completed");
     assert_eq!(sa, sb, "summaries differ");
-    assert_eq!(fs::read(a.join("timeseries.csv")).unwrap(), fs::read(b.join("timeseries.csv")).unwrap());
+    assert_eq!(
+        fs::read(a.join("timeseries.csv")).unwrap(),
+        fs::read(b.join("timeseries.csv")).unwrap()
+    );
     // Every output the run promises is there.
-    for f in ["config.toml", "newtonian.json", "run.log", "swimmer.pvd", "network.pvd", "vtk/swimmer_00000.vtu", "vtk/network_00002.vtu"] {
+    for f in [
+        "config.toml",
+        "newtonian.json",
+        "run.log",
+        "swimmer.pvd",
+        "network.pvd",
+        "vtk/swimmer_00000.vtu",
+        "vtk/network_00002.vtu",
+    ] {
         assert!(a.join(f).exists(), "{f} missing");
     }
     let ts = fs::read_to_string(a.join("timeseries.csv")).unwrap();
-    assert_eq!(ts.lines().count(), 1 + 11, "header and one row per output interval");
-    assert!(ts.lines().next().unwrap().starts_with("t_s,x_um,y_um,z_um,qw"));
+    assert_eq!(
+        ts.lines().count(),
+        1 + 11,
+        "header and one row per output interval"
+    );
+    assert!(ts
+        .lines()
+        .next()
+        .unwrap()
+        .starts_with("t_s,x_um,y_um,z_um,qw"));
     // The resolved config in the run directory runs again by itself.
     let again = d.path().join("c");
-    let out = swimnet(&["run", a.join("config.toml").to_str().unwrap(), "--out", again.to_str().unwrap(), "-q"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = swimnet(&[
+        "run",
+        a.join("config.toml").to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert_eq!(summary(&again), sa);
     // An existing run is not overwritten without --force.
     let out = swimnet(&["run", &cfg, "--out", a.to_str().unwrap(), "-q"]);
@@ -88,13 +134,20 @@ fn corrupt_or_truncated_checkpoints_are_refused() {
     let cfg = write_config(d.path(), &text);
     let a = d.path().join("a");
     let out = swimnet(&["run", &cfg, "--out", a.to_str().unwrap(), "-q"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let ck = fs::read(a.join("checkpoint.bin")).unwrap();
     fs::write(a.join("checkpoint.bin"), &ck[..ck.len() / 2]).unwrap();
     let out = swimnet(&["resume", a.to_str().unwrap(), "-q"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("checkpoint.bin") && err.contains("truncated"), "{err}");
+    assert!(
+        err.contains("checkpoint.bin") && err.contains("truncated"),
+        "{err}"
+    );
     let mut bad = ck.clone();
     let n = bad.len();
     bad[n - 10] ^= 0x5a;
@@ -125,7 +178,9 @@ fn a_failing_run_stops_with_a_diagnosis_and_keeps_its_outputs() {
     assert!(s["message"].as_str().unwrap().contains("time step"));
     let ts = fs::read_to_string(a.join("timeseries.csv")).unwrap();
     assert_eq!(ts.lines().count(), 2, "header and the row at t = 0");
-    assert!(fs::read_to_string(a.join("run.log")).unwrap().contains("failed"));
+    assert!(fs::read_to_string(a.join("run.log"))
+        .unwrap()
+        .contains("failed"));
 }
 
 #[test]
@@ -135,11 +190,22 @@ fn bad_run_settings_are_named() {
     let out = swimnet(&["run", &cfg, "-q"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1));
-    assert!(err.contains("case.toml") && err.contains("run.t_end"), "{err}");
+    assert!(
+        err.contains("case.toml") && err.contains("run.t_end"),
+        "{err}"
+    );
     let cfg = write_config(d.path(), CONFIG);
     let out = swimnet(&["run", &cfg, "-q", "--backend", "quantum"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("run.backend"));
-    let out = swimnet(&["run", &cfg, "-q", "--backend", "gpu", "--out", d.path().join("g").to_str().unwrap()]);
+    let out = swimnet(&[
+        "run",
+        &cfg,
+        "-q",
+        "--backend",
+        "gpu",
+        "--out",
+        d.path().join("g").to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1));
     assert!(err.contains("no GPU backend"), "{err}");

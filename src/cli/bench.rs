@@ -39,7 +39,10 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let setup_s = t0.elapsed().as_secs_f64();
     // The swimmer in the middle of a traverse: body centre 1.5 spacings past the first layer.
     if let Some((lo, _)) = sim.network_box {
-        let s = cfg.config.network.spacing_or_default(cfg.config.swimmer.body_radius);
+        let s = cfg
+            .config
+            .network
+            .spacing_or_default(cfg.config.swimmer.body_radius);
         sim.y[0] = lo.x + 1.5 * s;
     }
     let n = sim.y.len();
@@ -67,18 +70,26 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         node_force: &sim.dynamics.work.node_force,
         repulsion_total: total,
     };
-    let (dense, _) = sim.dynamics.system.solve_dense(sim.dynamics.eval.as_ref(), &inst)?;
+    let (dense, _) = sim
+        .dynamics
+        .system
+        .solve_dense(sim.dynamics.eval.as_ref(), &inst)?;
     let mut rates = vec![0.0; sim.dynamics.layout.links];
-    sim.dynamics
-        .network
-        .rest_length_rates(&sim.dynamics.work.pos, &y[sim.dynamics.layout.rest()..], &mut rates);
+    sim.dynamics.network.rest_length_rates(
+        &sim.dynamics.work.pos,
+        &y[sim.dynamics.layout.rest()..],
+        &mut rates,
+    );
     let brute_ms = t.elapsed().as_secs_f64() * 1e3;
     let agree = (dense.velocity - sim.dynamics.last.velocity).length() / dense.velocity.length();
     // Steps and right-hand sides per flagellar (motor) rotation at the configured tolerances.
     let period = 1.0 / sim.reference.motor_hz;
     sim.integrator.state = Default::default();
     sim.prime()?;
-    let (e0, s0) = (sim.integrator.state.evaluations, sim.integrator.state.accepted);
+    let (e0, s0) = (
+        sim.integrator.state.evaluations,
+        sim.integrator.state.accepted,
+    );
     let t = Instant::now();
     while sim.t < period {
         sim.step(period)?;
@@ -110,14 +121,29 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     if a.json {
         println!("{v}");
     } else {
-        println!("swimnet bench ({}; {})", cfg.source, v["backend"].as_str().unwrap_or(""));
-        println!("  swimmer nodes {}, network nodes {} ({} anchors); setup (assemble + factor) {:.2} s", v["swimmer_nodes"], v["network_nodes"], v["anchors"], setup_s);
+        println!(
+            "swimnet bench ({}; {})",
+            cfg.source,
+            v["backend"].as_str().unwrap_or("")
+        );
+        println!(
+            "  swimmer nodes {}, network nodes {} ({} anchors); setup (assemble + factor) {:.2} s",
+            v["swimmer_nodes"], v["network_nodes"], v["anchors"], setup_s
+        );
         println!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations)");
         println!("  one right-hand side, brute force   {brute_ms:10.2} ms");
-        println!("  ratio                              {:10.1}", brute_ms / fast_ms);
+        println!(
+            "  ratio                              {:10.1}",
+            brute_ms / fast_ms
+        );
         println!("  fast vs brute-force velocity       {agree:10.2e} (relative)");
         println!("  per flagellar rotation             {rhs_per_rotation} right-hand sides, {steps_per_rotation} steps, {rotation_s:.2} s");
-        println!("  projected run to t = {} s         {:.0} s ({:.1} min)", cfg.config.run.t_end, projected, projected / 60.0);
+        println!(
+            "  projected run to t = {} s         {:.0} s ({:.1} min)",
+            cfg.config.run.t_end,
+            projected,
+            projected / 60.0
+        );
     }
     Ok(())
 }

@@ -1,4 +1,3 @@
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use swimnet::config::LoadedConfig;
@@ -47,10 +46,15 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let mut cfg = LoadedConfig::from_file(&a.config)?;
     if let Some(b) = a.backend {
         cfg.config.run.backend = b;
-        cfg.config.validate(&format!("{} (with --backend)", cfg.source))?;
+        cfg.config
+            .validate(&format!("{} (with --backend)", cfg.source))?;
     }
     let out = a.out.unwrap_or_else(|| {
-        let stem = a.config.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "swimnet".into());
+        let stem = a
+            .config
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "swimnet".into());
         PathBuf::from(format!("{stem}-run"))
     });
     let dir = start(cfg, &out, &options(a.quiet, a.force, a.abort_after_steps))?;
@@ -68,13 +72,12 @@ pub fn resume_cmd(a: ResumeArgs) -> swimnet::Result<()> {
 pub fn demo() -> swimnet::Result<()> {
     let dir = PathBuf::from("swimnet-demo");
     eprintln!(
-        "swimnet: no subcommand given; running the built-in demo (coarse swimmer, {} lattice) into {}/ (see `swimnet --help`)",
-        "3 × 6 × 6",
+        "swimnet: no subcommand given; running the built-in demo (coarse swimmer, 3 × 6 × 6 lattice) into {}/ (see `swimnet --help`)",
         dir.display()
     );
     let opts = RunOptions {
         force: true,
-        progress: std::io::stderr().is_terminal() || true,
+        progress: true,
         abort_after_steps: None,
     };
     start(LoadedConfig::demo(), &dir, &opts)?;

@@ -76,7 +76,8 @@ pub fn point_block(
             let t = sym_tensor(x - y, eps2);
             let full = [[t[0], t[1], t[2]], [t[1], t[3], t[4]], [t[2], t[4], t[5]]];
             for a in 0..3 {
-                let row = &mut out[(3 * i + a) * ld + col0 + 3 * j..(3 * i + a) * ld + col0 + 3 * j + 3];
+                let row =
+                    &mut out[(3 * i + a) * ld + col0 + 3 * j..(3 * i + a) * ld + col0 + 3 * j + 3];
                 for b in 0..3 {
                     row[b] = c * full[a][b];
                 }

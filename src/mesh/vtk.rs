@@ -98,7 +98,10 @@ impl Grid<'_> {
             for f in fields {
                 match f {
                     Field::Scalar(name, v) => {
-                        let _ = writeln!(s, "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">");
+                        let _ = writeln!(
+                            s,
+                            "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">"
+                        );
                         for x in v {
                             let _ = write!(s, "{x:.9e} ");
                         }

@@ -15,9 +15,30 @@ const A: [[f64; 6]; 7] = [
     [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
     [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
     [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
-    [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
-    [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
-    [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+    [
+        19372.0 / 6561.0,
+        -25360.0 / 2187.0,
+        64448.0 / 6561.0,
+        -212.0 / 729.0,
+        0.0,
+        0.0,
+    ],
+    [
+        9017.0 / 3168.0,
+        -355.0 / 33.0,
+        46732.0 / 5247.0,
+        49.0 / 176.0,
+        -5103.0 / 18656.0,
+        0.0,
+    ],
+    [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+    ],
 ];
 /// b − b̂ (fifth minus fourth order weights).
 const E: [f64; 7] = [
@@ -144,7 +165,13 @@ impl Dopri5 {
     }
 
     /// A step of fixed size h (no error control): for order tests.
-    pub fn step_fixed(&mut self, rhs: &mut dyn Rhs, t: &mut f64, y: &mut [f64], h: f64) -> Result<f64> {
+    pub fn step_fixed(
+        &mut self,
+        rhs: &mut dyn Rhs,
+        t: &mut f64,
+        y: &mut [f64],
+        h: f64,
+    ) -> Result<f64> {
         self.ensure_fsal(rhs, *t, y)?;
         let err = self.trial(rhs, *t, y, h)?;
         y.copy_from_slice(&self.y_new);
@@ -155,7 +182,13 @@ impl Dopri5 {
     }
 
     /// One accepted adaptive step from (t, y), not beyond `t_max`. Updates t and y.
-    pub fn step(&mut self, rhs: &mut dyn Rhs, t: &mut f64, y: &mut [f64], t_max: f64) -> Result<()> {
+    pub fn step(
+        &mut self,
+        rhs: &mut dyn Rhs,
+        t: &mut f64,
+        y: &mut [f64],
+        t_max: f64,
+    ) -> Result<()> {
         self.ensure_fsal(rhs, *t, y)?;
         if self.state.h <= 0.0 {
             self.state.h = self.initial_step(y);
@@ -184,16 +217,28 @@ impl Dopri5 {
                 self.state.last_rejected = true;
                 continue;
             }
-            let fac = if err == 0.0 { 5.0 } else { (0.9 * err.powf(-0.2)).clamp(0.2, 5.0) };
+            let fac = if err == 0.0 {
+                5.0
+            } else {
+                (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+            };
             if err <= 1.0 {
                 y.copy_from_slice(&self.y_new);
                 *t = if clamped { t_max } else { *t + h };
                 self.keep_fsal();
                 self.state.accepted += 1;
-                let fac = if self.state.last_rejected { fac.min(1.0) } else { fac };
+                let fac = if self.state.last_rejected {
+                    fac.min(1.0)
+                } else {
+                    fac
+                };
                 // A step shortened only to land on t_max does not shrink the next one.
                 let h_next = h * fac;
-                self.state.h = if clamped { self.state.h.max(h_next) } else { h_next };
+                self.state.h = if clamped {
+                    self.state.h.max(h_next)
+                } else {
+                    h_next
+                };
                 self.state.last_rejected = false;
                 return Ok(());
             }
@@ -214,7 +259,11 @@ impl Dopri5 {
         }
         let n = y.len().max(1) as f64;
         let (d0, d1) = ((d0 / n).sqrt(), (d1 / n).sqrt());
-        let h = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
+        let h = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6
+        } else {
+            0.01 * d0 / d1
+        };
         if self.options.h_max > 0.0 {
             h.min(self.options.h_max)
         } else {
@@ -261,14 +310,25 @@ mod tests {
         let errs: Vec<f64> = [10, 20, 40, 80].iter().map(|&n| fixed_error(n)).collect();
         for w in errs.windows(2) {
             let order = (w[0] / w[1]).log2();
-            assert!((order - 5.0).abs() < 0.4, "observed order {order} from {errs:?}");
+            assert!(
+                (order - 5.0).abs() < 0.4,
+                "observed order {order} from {errs:?}"
+            );
         }
     }
 
     #[test]
     fn adaptive_meets_tolerance_and_lands_on_t_max() {
         for rtol in [1e-4, 1e-7, 1e-10] {
-            let mut ig = Dopri5::new(2, OdeOptions { rtol, atol: rtol, h_max: 0.0, h_min: 1e-14 });
+            let mut ig = Dopri5::new(
+                2,
+                OdeOptions {
+                    rtol,
+                    atol: rtol,
+                    h_max: 0.0,
+                    h_min: 1e-14,
+                },
+            );
             let (mut t, mut y) = (0.0, vec![1.0, 0.0]);
             let t_end = 10.0;
             while t < t_end {
@@ -284,7 +344,12 @@ mod tests {
     #[test]
     fn restart_state_round_trips() {
         // Stopping, saving the state and continuing gives bit-identical results.
-        let opts = OdeOptions { rtol: 1e-8, atol: 1e-8, h_max: 0.0, h_min: 1e-14 };
+        let opts = OdeOptions {
+            rtol: 1e-8,
+            atol: 1e-8,
+            h_max: 0.0,
+            h_min: 1e-14,
+        };
         let run = |split: bool| {
             let mut ig = Dopri5::new(2, opts);
             let (mut t, mut y) = (0.0, vec![1.0, 0.0]);

@@ -61,11 +61,15 @@ impl Checkpoint {
             message: format!("not a usable checkpoint: {m}"),
         };
         if b.len() < 32 || &b[..12] != MAGIC {
-            return Err(bad("it does not start with a swimnet checkpoint header".into()));
+            return Err(bad(
+                "it does not start with a swimnet checkpoint header".into()
+            ));
         }
         let version = u32::from_le_bytes(b[12..16].try_into().expect("4 bytes"));
         if version != VERSION {
-            return Err(bad(format!("format version {version}, this swimnet reads {VERSION}")));
+            return Err(bad(format!(
+                "format version {version}, this swimnet reads {VERSION}"
+            )));
         }
         let len = u64::from_le_bytes(b[16..24].try_into().expect("8 bytes")) as usize;
         let hash = u64::from_le_bytes(b[24..32].try_into().expect("8 bytes"));

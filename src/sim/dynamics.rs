@@ -89,7 +89,9 @@ impl Dynamics {
         self.network.link_forces(&w.pos, rest, &mut w.link_force);
         self.network.node_forces(&w.link_force, &mut w.node_force);
         self.repulsion.centre = centre(y);
-        let total = self.network.repulsion(&w.pos, &w.link_force, &self.repulsion, &mut w.repulsion);
+        let total =
+            self.network
+                .repulsion(&w.pos, &w.link_force, &self.repulsion, &mut w.repulsion);
         for (g, r) in w.node_force.iter_mut().zip(&w.repulsion) {
             *g += *r;
         }
@@ -115,7 +117,12 @@ impl Rhs for Dynamics {
             repulsion_total: total,
         };
         self.system
-            .solve(self.eval.as_ref(), &inst, &mut self.anchor_force, &mut self.last)
+            .solve(
+                self.eval.as_ref(),
+                &inst,
+                &mut self.anchor_force,
+                &mut self.last,
+            )
             .map_err(|e| Error::Solve(format!("at t = {t:.6e} s: {e}")))?;
         let s = &self.last;
         dy[0] = s.velocity.x;

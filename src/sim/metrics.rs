@@ -171,7 +171,8 @@ impl MetricsState {
     pub fn row(&mut self, s: &MetricsSetup, inp: &RowInput) -> Row {
         let r = s.reference;
         let tb = r.body_period_s;
-        self.history.push_back((inp.t, inp.x.to_array(), inp.theta_f));
+        self.history
+            .push_back((inp.t, inp.x.to_array(), inp.theta_f));
         while self.history.len() > 2 && self.history[1].0 <= inp.t - tb {
             self.history.pop_front();
         }
@@ -193,7 +194,10 @@ impl MetricsState {
         };
         let span = inp.t - t0;
         let (speed_avg, motor_hz_avg) = if span > 0.0 {
-            (((inp.x - x0) / span).length(), (inp.theta_f - th0) / (2.0 * PI * span))
+            (
+                ((inp.x - x0) / span).length(),
+                (inp.theta_f - th0) / (2.0 * PI * span),
+            )
         } else {
             (inp.sol.velocity.length(), inp.sol.motor_rate / (2.0 * PI))
         };

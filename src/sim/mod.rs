@@ -91,7 +91,9 @@ impl Simulation {
                 });
             }
         }
-        let anchors: Vec<usize> = (0..network.node_count()).filter(|&k| network.anchored[k]).collect();
+        let anchors: Vec<usize> = (0..network.node_count())
+            .filter(|&k| network.anchored[k])
+            .collect();
         let anchor_pos: Vec<DVec3> = anchors.iter().map(|&a| network.positions[a]).collect();
         let system = CoupledSystem::new(
             model,
@@ -132,7 +134,7 @@ impl Simulation {
         let dissolution_radius = c
             .network
             .dissolution
-            .then(|| (1.0 + c.network.dissolution_distance) * r_s);
+            .then_some((1.0 + c.network.dissolution_distance) * r_s);
         let dynamics = Dynamics {
             system,
             repulsion: Repulsion {
@@ -175,7 +177,8 @@ impl Simulation {
     /// Returns the number of links destroyed in this step.
     pub fn step(&mut self, t_max: f64) -> Result<usize> {
         self.check_nodes()?;
-        self.integrator.step(&mut self.dynamics, &mut self.t, &mut self.y, t_max)?;
+        self.integrator
+            .step(&mut self.dynamics, &mut self.t, &mut self.y, t_max)?;
         self.check_nodes()?;
         let x = centre(&self.y);
         let mut destroyed = 0;
@@ -221,7 +224,13 @@ impl Simulation {
     pub fn swimmer_nodes_lab(&self) -> Vec<DVec3> {
         let (_, rf) = orientations(&self.y);
         let x = centre(&self.y);
-        self.dynamics.system.model.nodes().iter().map(|&p| x + rf * p).collect()
+        self.dynamics
+            .system
+            .model
+            .nodes()
+            .iter()
+            .map(|&p| x + rf * p)
+            .collect()
     }
 
     /// The output row at the current time (the latest solution must be current).
@@ -232,7 +241,10 @@ impl Simulation {
         let nb = self.dynamics.system.model.n_body_nodes;
         let r_s = self.dynamics.repulsion.body_radius;
         let aabb = |pts: &[DVec3]| {
-            pts.iter().fold((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)), |(a, b), p| (a.min(*p), b.max(*p)))
+            pts.iter().fold(
+                (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                |(a, b), p| (a.min(*p), b.max(*p)),
+            )
         };
         let d = &self.dynamics;
         let n = d.layout.nodes;

@@ -91,7 +91,14 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
                 ),
             ));
         }
-        for f in ["timeseries.csv", "checkpoint.bin", "summary.json", "run.log", "swimmer.pvd", "network.pvd"] {
+        for f in [
+            "timeseries.csv",
+            "checkpoint.bin",
+            "summary.json",
+            "run.log",
+            "swimmer.pvd",
+            "network.pvd",
+        ] {
             let _ = std::fs::remove_file(dir.join(f));
         }
         let _ = std::fs::remove_dir_all(dir.join("vtk"));
@@ -108,7 +115,9 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
     let mut sim = Simulation::new(cfg, read_reference(dir))?;
     write_atomic(
         &dir.join("newtonian.json"),
-        serde_json::to_string_pretty(&sim.reference).expect("serializes").as_bytes(),
+        serde_json::to_string_pretty(&sim.reference)
+            .expect("serializes")
+            .as_bytes(),
     )?;
     let ts_path = dir.join("timeseries.csv");
     let mut timeseries = io(&ts_path, File::create(&ts_path))?;
@@ -166,21 +175,31 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
     if ck.y.len() != sim.y.len() || ck.intact.len() != sim.dynamics.network.links.len() {
         return Err(Error::invalid(
             "checkpoint",
-            format!("{} does not match the network of its config", ck_path.display()),
+            format!(
+                "{} does not match the network of its config",
+                ck_path.display()
+            ),
         ));
     }
     sim.t = ck.t;
     sim.y = ck.y;
     sim.integrator.state = ck.ode;
     sim.dynamics.network.links.intact = ck.intact;
-    sim.dynamics.anchor_force = ck.anchor_force.iter().map(|a| DVec3::from_array(*a)).collect();
+    sim.dynamics.anchor_force = ck
+        .anchor_force
+        .iter()
+        .map(|a| DVec3::from_array(*a))
+        .collect();
     sim.metrics = ck.metrics;
     let ts_path = dir.join("timeseries.csv");
     let timeseries = io(&ts_path, OpenOptions::new().write(true).open(&ts_path))?;
     io(&ts_path, timeseries.set_len(ck.timeseries_bytes))?;
     let timeseries = io(&ts_path, OpenOptions::new().append(true).open(&ts_path))?;
     let log_path = dir.join("run.log");
-    let log = io(&log_path, OpenOptions::new().create(true).append(true).open(&log_path))?;
+    let log = io(
+        &log_path,
+        OpenOptions::new().create(true).append(true).open(&log_path),
+    )?;
     let mut d = Driver {
         dir: dir.to_path_buf(),
         next_output: ck.next_output,
@@ -243,7 +262,10 @@ fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Resul
         while (d.next_output as f64) * dt <= sim.t * (1.0 + 1e-12) + 1e-15 {
             let row = sim.row();
             let line = format!("{}\n", row.csv());
-            io(&d.dir.join("timeseries.csv"), d.timeseries.write_all(line.as_bytes()))?;
+            io(
+                &d.dir.join("timeseries.csv"),
+                d.timeseries.write_all(line.as_bytes()),
+            )?;
             d.timeseries_bytes += line.len() as u64;
             d.next_output += 1;
             wrote = true;
@@ -251,7 +273,11 @@ fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Resul
                 let frac = sim.t / t_end;
                 if tty {
                     let wall = d.started.elapsed().as_secs_f64();
-                    let eta = if frac > 0.0 { wall * (1.0 - frac) / frac.max(1e-9) } else { 0.0 };
+                    let eta = if frac > 0.0 {
+                        wall * (1.0 - frac) / frac.max(1e-9)
+                    } else {
+                        0.0
+                    };
                     eprint!(
                         "\r  t = {:.4}/{:.4} s  steps {}  speed {:.3} μm/s ({:.3}×)  destroyed {}  ETA {:.0} s   ",
                         sim.t,
@@ -274,13 +300,16 @@ fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Resul
         if wrote {
             io(&d.dir.join("timeseries.csv"), d.timeseries.flush())?;
         }
-        if rc.vtk_interval > 0.0 && (d.next_vtk as f64) * rc.vtk_interval <= sim.t * (1.0 + 1e-12) + 1e-15 {
+        if rc.vtk_interval > 0.0
+            && (d.next_vtk as f64) * rc.vtk_interval <= sim.t * (1.0 + 1e-12) + 1e-15
+        {
             snapshot(sim, d)?;
             d.next_vtk = next_index(sim.t, rc.vtk_interval);
         }
         let done = sim.t >= t_end;
         if rc.checkpoint_interval > 0.0
-            && ((d.next_checkpoint as f64) * rc.checkpoint_interval <= sim.t * (1.0 + 1e-12) || done)
+            && ((d.next_checkpoint as f64) * rc.checkpoint_interval <= sim.t * (1.0 + 1e-12)
+                || done)
         {
             d.next_checkpoint = next_index(sim.t, rc.checkpoint_interval);
             checkpoint(sim, d)?;
@@ -319,7 +348,12 @@ fn checkpoint(sim: &Simulation, d: &mut Driver) -> Result<()> {
         y: sim.y.clone(),
         ode: sim.integrator.state.clone(),
         intact: sim.dynamics.network.links.intact.clone(),
-        anchor_force: sim.dynamics.anchor_force.iter().map(|a| a.to_array()).collect(),
+        anchor_force: sim
+            .dynamics
+            .anchor_force
+            .iter()
+            .map(|a| a.to_array())
+            .collect(),
         metrics: sim.metrics.clone(),
         next_output: d.next_output,
         next_vtk: d.next_vtk,
@@ -351,7 +385,9 @@ fn snapshot(sim: &Simulation, d: &mut Driver) -> Result<()> {
     }
     g.cell_data.push(Field::Scalar(
         "part",
-        (0..mesh.elements.len()).map(|e| (e >= model.n_body_elements) as u8 as f64).collect(),
+        (0..mesh.elements.len())
+            .map(|e| (e >= model.n_body_elements) as u8 as f64)
+            .collect(),
     ));
     let sw = format!("vtk/swimmer_{k:05}.vtu");
     g.write_vtu(&d.dir.join(&sw))?;
@@ -370,7 +406,9 @@ fn snapshot(sim: &Simulation, d: &mut Driver) -> Result<()> {
     for (name, prefix) in [("swimmer.pvd", "swimmer"), ("network.pvd", "network")] {
         let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n");
         for (t, id) in &d.snapshots {
-            s += &format!("<DataSet timestep=\"{t:.9e}\" part=\"0\" file=\"vtk/{prefix}_{id}.vtu\"/>\n");
+            s += &format!(
+                "<DataSet timestep=\"{t:.9e}\" part=\"0\" file=\"vtk/{prefix}_{id}.vtu\"/>\n"
+            );
         }
         s += "</Collection>\n</VTKFile>\n";
         write_atomic(&d.dir.join(name), s.as_bytes())?;
@@ -411,6 +449,8 @@ fn write_summary(sim: &Simulation, d: &Driver, status: &str, message: Option<&st
     });
     write_atomic(
         &d.dir.join("summary.json"),
-        serde_json::to_string_pretty(&v).expect("serializes").as_bytes(),
+        serde_json::to_string_pretty(&v)
+            .expect("serializes")
+            .as_bytes(),
     )
 }

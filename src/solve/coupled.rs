@@ -115,7 +115,15 @@ impl CoupledSystem {
         let anchor_lu = (!anchors.is_empty()).then(|| {
             let na = 3 * anchors.len();
             let mut a = vec![0.0; na * na];
-            point_block(anchor_positions, anchor_positions, node_epsilon, model.viscosity, &mut a, na, 0);
+            point_block(
+                anchor_positions,
+                anchor_positions,
+                node_epsilon,
+                model.viscosity,
+                &mut a,
+                na,
+                0,
+            );
             Mat::from_fn(na, na, |i, j| a[i * na + j]).partial_piv_lu()
         });
         CoupledSystem {
@@ -132,7 +140,8 @@ impl CoupledSystem {
 
     /// The Newtonian swimmer (no network), in the swimmer frame.
     pub fn newtonian(&self) -> Result<crate::bem::swimmer::SwimmerSolution> {
-        self.operator.solve(&self.model, None, DVec3::ZERO, self.motor_torque)
+        self.operator
+            .solve(&self.model, None, DVec3::ZERO, self.motor_torque)
     }
 
     /// The fast solve. `anchor_force` is the warm start (lab frame, one per anchor; zeros if
@@ -154,16 +163,32 @@ impl CoupledSystem {
         let ns = self.model.nodes().len();
         let sc = &mut self.scratch;
         sc.pos_sw.clear();
-        sc.pos_sw.extend(inst.positions.iter().map(|&y| rt * (y - inst.centre)));
+        sc.pos_sw
+            .extend(inst.positions.iter().map(|&y| rt * (y - inst.centre)));
         sc.force_sw.clear();
         sc.force_sw.extend(inst.node_force.iter().map(|&f| rt * f));
         sc.anchors_sw.clear();
-        sc.anchors_sw.extend(self.anchors.iter().map(|&a| sc.pos_sw[a]));
+        sc.anchors_sw
+            .extend(self.anchors.iter().map(|&a| sc.pos_sw[a]));
         let swimmer_nodes = &self.model.surface.mesh.nodes;
         sc.u0_swimmer.resize(ns, DVec3::ZERO);
-        eval.point_velocities(swimmer_nodes, &sc.pos_sw, &sc.force_sw, eps_n, mu, &mut sc.u0_swimmer);
+        eval.point_velocities(
+            swimmer_nodes,
+            &sc.pos_sw,
+            &sc.force_sw,
+            eps_n,
+            mu,
+            &mut sc.u0_swimmer,
+        );
         sc.u0_anchor.resize(na, DVec3::ZERO);
-        eval.point_velocities(&sc.anchors_sw, &sc.pos_sw, &sc.force_sw, eps_n, mu, &mut sc.u0_anchor);
+        eval.point_velocities(
+            &sc.anchors_sw,
+            &sc.pos_sw,
+            &sc.force_sw,
+            eps_n,
+            mu,
+            &mut sc.u0_anchor,
+        );
         sc.fa_sw.clear();
         sc.fa_sw.extend(anchor_force.iter().map(|&f| rt * f));
         let rep_sw = rt * inst.repulsion_total;
@@ -175,16 +200,32 @@ impl CoupledSystem {
         let sol = loop {
             iterations += 1;
             if na > 0 {
-                eval.point_velocities(swimmer_nodes, &sc.anchors_sw, &sc.fa_sw, eps_n, mu, &mut sc.u_a);
+                eval.point_velocities(
+                    swimmer_nodes,
+                    &sc.anchors_sw,
+                    &sc.fa_sw,
+                    eps_n,
+                    mu,
+                    &mut sc.u_a,
+                );
                 for ((b, u0), ua) in sc.u_bg.iter_mut().zip(&sc.u0_swimmer).zip(&sc.u_a) {
                     *b = *u0 + *ua;
                 }
             } else {
                 sc.u_bg.copy_from_slice(&sc.u0_swimmer);
             }
-            let sol = self.operator.solve(&self.model, Some(&sc.u_bg), rep_sw, self.motor_torque)?;
+            let sol =
+                self.operator
+                    .solve(&self.model, Some(&sc.u_bg), rep_sw, self.motor_torque)?;
             let Some(lu) = &self.anchor_lu else { break sol };
-            eval.surface_velocities(&sc.anchors_sw, &self.model.surface, &sol.traction, eps_s, mu, &mut sc.v_anchor);
+            eval.surface_velocities(
+                &sc.anchors_sw,
+                &self.model.surface,
+                &sol.traction,
+                eps_s,
+                mu,
+                &mut sc.v_anchor,
+            );
             // A_AA f_A = −(u0 + A_AS f_S) at the anchors, solved in the lab frame.
             let rhs = Mat::from_fn(3 * na, 1, |i, _| {
                 let v = r * (sc.u0_anchor[i / 3] + sc.v_anchor[i / 3]);
@@ -206,7 +247,10 @@ impl CoupledSystem {
                 break sol;
             }
             // Round-off floor: the change has stopped falling, within 1000× the tolerance.
-            if iterations >= 3 && change >= 0.5 * previous_change && change <= 1e3 * self.params.tolerance {
+            if iterations >= 3
+                && change >= 0.5 * previous_change
+                && change <= 1e3 * self.params.tolerance
+            {
                 break sol;
             }
             previous_change = change;
@@ -225,11 +269,30 @@ impl CoupledSystem {
             sc.force_sw[a] += sc.fa_sw[k];
         }
         sc.surface_u.resize(n, DVec3::ZERO);
-        eval.surface_velocities(&sc.pos_sw, &self.model.surface, &sol.traction, eps_s, mu, &mut sc.surface_u);
+        eval.surface_velocities(
+            &sc.pos_sw,
+            &self.model.surface,
+            &sol.traction,
+            eps_s,
+            mu,
+            &mut sc.surface_u,
+        );
         sc.point_u.resize(n, DVec3::ZERO);
-        eval.point_velocities(&sc.pos_sw, &sc.pos_sw, &sc.force_sw, eps_n, mu, &mut sc.point_u);
+        eval.point_velocities(
+            &sc.pos_sw,
+            &sc.pos_sw,
+            &sc.force_sw,
+            eps_n,
+            mu,
+            &mut sc.point_u,
+        );
         out.node_velocity.resize(n, DVec3::ZERO);
-        for ((v, s), p) in out.node_velocity.iter_mut().zip(&sc.surface_u).zip(&sc.point_u) {
+        for ((v, s), p) in out
+            .node_velocity
+            .iter_mut()
+            .zip(&sc.surface_u)
+            .zip(&sc.point_u)
+        {
             *v = r * (*s + *p);
         }
         for &a in &self.anchors {
@@ -247,7 +310,11 @@ impl CoupledSystem {
 
     /// Brute force: the whole system assembled in the lab frame and solved densely. Returns
     /// the solution and the residual velocity at the anchors (max |u|) for checking.
-    pub fn solve_dense(&self, eval: &dyn Evaluator, inst: &Instant) -> Result<(CoupledSolution, f64)> {
+    pub fn solve_dense(
+        &self,
+        eval: &dyn Evaluator,
+        inst: &Instant,
+    ) -> Result<(CoupledSolution, f64)> {
         let lab = self.model.transformed(inst.rotation, inst.centre);
         let mu = lab.viscosity;
         let (eps_n, eps_s) = (self.node_epsilon, lab.epsilon);
@@ -269,12 +336,41 @@ impl CoupledSystem {
         let anchors_lab: Vec<DVec3> = self.anchors.iter().map(|&a| inst.positions[a]).collect();
         // A_SA: swimmer rows, anchor columns; A_AA; A_AS: anchor rows, swimmer columns.
         point_block(lab.nodes(), &anchors_lab, eps_n, mu, &mut m, d, s3);
-        point_block(&anchors_lab, &anchors_lab, eps_n, mu, &mut m[s3 * d..], d, s3);
-        eval.assemble(Targets::Points(&anchors_lab), &lab.surface, eps_s, mu, &mut m[s3 * d..], d);
+        point_block(
+            &anchors_lab,
+            &anchors_lab,
+            eps_n,
+            mu,
+            &mut m[s3 * d..],
+            d,
+            s3,
+        );
+        eval.assemble(
+            Targets::Points(&anchors_lab),
+            &lab.surface,
+            eps_s,
+            mu,
+            &mut m[s3 * d..],
+            d,
+        );
         let mut u0s = vec![DVec3::ZERO; ns];
-        eval.point_velocities(lab.nodes(), inst.positions, inst.node_force, eps_n, mu, &mut u0s);
+        eval.point_velocities(
+            lab.nodes(),
+            inst.positions,
+            inst.node_force,
+            eps_n,
+            mu,
+            &mut u0s,
+        );
         let mut u0a = vec![DVec3::ZERO; na];
-        eval.point_velocities(&anchors_lab, inst.positions, inst.node_force, eps_n, mu, &mut u0a);
+        eval.point_velocities(
+            &anchors_lab,
+            inst.positions,
+            inst.node_force,
+            eps_n,
+            mu,
+            &mut u0a,
+        );
         let sw_rhs = lab.rhs(Some(&u0s), inst.repulsion_total, self.motor_torque);
         let mut b = vec![0.0; d];
         for i in 0..ds {
@@ -291,8 +387,14 @@ impl CoupledSystem {
         let v = |i: usize| DVec3::new(x[(i, 0)], x[(i + 1, 0)], x[(i + 2, 0)]);
         let traction_lab: Vec<DVec3> = (0..ns).map(|k| v(3 * k)).collect();
         let anchor_force: Vec<DVec3> = (0..na).map(|k| v(s3 + 3 * k)).collect();
-        if traction_lab.iter().chain(&anchor_force).any(|f| !f.is_finite()) {
-            return Err(Error::Solve("the dense system gave non-finite values".into()));
+        if traction_lab
+            .iter()
+            .chain(&anchor_force)
+            .any(|f| !f.is_finite())
+        {
+            return Err(Error::Solve(
+                "the dense system gave non-finite values".into(),
+            ));
         }
         let mut forces = inst.node_force.to_vec();
         for (k, &a) in self.anchors.iter().enumerate() {
@@ -300,11 +402,22 @@ impl CoupledSystem {
         }
         let n = inst.positions.len();
         let mut us = vec![DVec3::ZERO; n];
-        eval.surface_velocities(inst.positions, &lab.surface, &traction_lab, eps_s, mu, &mut us);
+        eval.surface_velocities(
+            inst.positions,
+            &lab.surface,
+            &traction_lab,
+            eps_s,
+            mu,
+            &mut us,
+        );
         let mut up = vec![DVec3::ZERO; n];
         eval.point_velocities(inst.positions, inst.positions, &forces, eps_n, mu, &mut up);
         let mut node_velocity: Vec<DVec3> = us.iter().zip(&up).map(|(a, b)| *a + *b).collect();
-        let residual = self.anchors.iter().map(|&a| node_velocity[a].length()).fold(0.0, f64::max);
+        let residual = self
+            .anchors
+            .iter()
+            .map(|&a| node_velocity[a].length())
+            .fold(0.0, f64::max);
         for &a in &self.anchors {
             node_velocity[a] = DVec3::ZERO;
         }
