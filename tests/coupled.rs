@@ -12,7 +12,7 @@ use swimnet::network::lattice::{lattice, LatticeSpec};
 use swimnet::network::repulsion::{default_decay_length, Repulsion};
 use swimnet::network::Network;
 use swimnet::sim::Simulation;
-use swimnet::solve::{CoupledParams, CoupledSolution, CoupledSystem, Instant};
+use swimnet::solve::{CoupledParams, CoupledSolution, CoupledSystem, Instant, WarmStart};
 
 const RS: f64 = 0.6204;
 const TAU: f64 = 1000.0;
@@ -134,10 +134,15 @@ fn instant(c: &Case) -> Instant<'_> {
 }
 
 fn fast(sys: &mut CoupledSystem, c: &Case) -> CoupledSolution {
-    let mut fa = vec![DVec3::ZERO; sys.anchors.len()];
+    let mut warm = WarmStart::default();
     let mut out = CoupledSolution::default();
-    sys.solve(&CpuEvaluator::default(), &instant(c), &mut fa, &mut out)
+    sys.solve(&CpuEvaluator::default(), &instant(c), &mut warm, &mut out)
         .unwrap();
+    // A second solve from the first one's warm start (the predictor path) agrees with it.
+    let mut again = CoupledSolution::default();
+    sys.solve(&CpuEvaluator::default(), &instant(c), &mut warm, &mut again)
+        .unwrap();
+    assert!((again.velocity - out.velocity).length() <= 1e-10 * out.velocity.length());
     out
 }
 

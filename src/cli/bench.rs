@@ -90,6 +90,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         sim.integrator.state.evaluations,
         sim.integrator.state.accepted,
     );
+    let i0 = sim.dynamics.total_iterations;
     let t = Instant::now();
     while sim.t < period {
         sim.step(period)?;
@@ -97,6 +98,8 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let rotation_s = t.elapsed().as_secs_f64();
     let rhs_per_rotation = (sim.integrator.state.evaluations - e0) as f64;
     let steps_per_rotation = (sim.integrator.state.accepted - s0) as f64;
+    let iterations_per_rhs =
+        (sim.dynamics.total_iterations - i0) as f64 / rhs_per_rotation.max(1.0);
     let rotations = cfg.config.run.t_end * sim.reference.motor_hz;
     let projected = rotations * rotation_s;
     let v = serde_json::json!({
@@ -113,6 +116,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "rhs_per_rotation": rhs_per_rotation,
         "steps_per_rotation": steps_per_rotation,
         "rotation_wall_s": rotation_s,
+        "coupling_iterations_per_rhs": iterations_per_rhs,
         "projected_run_s": projected,
         "t_end_s": cfg.config.run.t_end,
         "state_dim": n,
@@ -137,7 +141,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             brute_ms / fast_ms
         );
         println!("  fast vs brute-force velocity       {agree:10.2e} (relative)");
-        println!("  per flagellar rotation             {rhs_per_rotation} right-hand sides, {steps_per_rotation} steps, {rotation_s:.2} s");
+        println!("  per flagellar rotation             {rhs_per_rotation} right-hand sides, {steps_per_rotation} steps, {rotation_s:.2} s, {iterations_per_rhs:.2} coupling iterations per right-hand side");
         println!(
             "  projected run to t = {} s         {:.0} s ({:.1} min)",
             cfg.config.run.t_end,

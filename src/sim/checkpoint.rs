@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::ode::Dopri5State;
 
 const MAGIC: &[u8; 12] = b"SWIMNET-CKPT";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -22,6 +22,8 @@ pub struct Checkpoint {
     pub ode: Dopri5State,
     pub intact: Vec<bool>,
     pub anchor_force: Vec<[f64; 3]>,
+    /// The previous tractions (swimmer frame), the coupling's predictor.
+    pub traction: Vec<[f64; 3]>,
     pub metrics: MetricsState,
     /// Index of the next output row, VTK snapshot and checkpoint (times are index × interval).
     pub next_output: u64,

@@ -18,7 +18,7 @@ use crate::error::{Error, Result};
 use crate::network::repulsion::Repulsion;
 use crate::network::Network;
 use crate::ode::Rhs;
-use crate::solve::{CoupledSolution, CoupledSystem, Instant};
+use crate::solve::{CoupledSolution, CoupledSystem, Instant, WarmStart};
 
 /// Offsets into the state vector.
 #[derive(Clone, Copy, Debug)]
@@ -64,10 +64,12 @@ pub struct Dynamics {
     pub eval: Box<dyn Evaluator>,
     pub repulsion: Repulsion,
     pub layout: Layout,
-    /// Warm start of the anchor forces (lab frame).
-    pub anchor_force: Vec<DVec3>,
+    /// Warm start of the coupling (saved in checkpoints).
+    pub warm: WarmStart,
     /// The solution of the latest evaluation.
     pub last: CoupledSolution,
+    /// Coupling iterations summed over all evaluations (for benchmarks).
+    pub total_iterations: u64,
     pub work: Work,
 }
 
@@ -117,13 +119,9 @@ impl Rhs for Dynamics {
             repulsion_total: total,
         };
         self.system
-            .solve(
-                self.eval.as_ref(),
-                &inst,
-                &mut self.anchor_force,
-                &mut self.last,
-            )
+            .solve(self.eval.as_ref(), &inst, &mut self.warm, &mut self.last)
             .map_err(|e| Error::Solve(format!("at t = {t:.6e} s: {e}")))?;
+        self.total_iterations += self.last.iterations as u64;
         let s = &self.last;
         dy[0] = s.velocity.x;
         dy[1] = s.velocity.y;

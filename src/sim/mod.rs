@@ -142,11 +142,12 @@ impl Simulation {
                 body_radius: r_s,
                 decay_length: c.network.decay_or_default(r_s),
             },
-            anchor_force: vec![DVec3::ZERO; anchors.len()],
+            warm: Default::default(),
             network,
             eval,
             layout,
             last: CoupledSolution::default(),
+            total_iterations: 0,
             work: Work::default(),
         };
         Ok(Simulation {

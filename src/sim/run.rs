@@ -185,11 +185,12 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
     sim.y = ck.y;
     sim.integrator.state = ck.ode;
     sim.dynamics.network.links.intact = ck.intact;
-    sim.dynamics.anchor_force = ck
+    sim.dynamics.warm.anchor_force = ck
         .anchor_force
         .iter()
         .map(|a| DVec3::from_array(*a))
         .collect();
+    sim.dynamics.warm.traction = ck.traction.iter().map(|a| DVec3::from_array(*a)).collect();
     sim.metrics = ck.metrics;
     let ts_path = dir.join("timeseries.csv");
     let timeseries = io(&ts_path, OpenOptions::new().write(true).open(&ts_path))?;
@@ -350,7 +351,15 @@ fn checkpoint(sim: &Simulation, d: &mut Driver) -> Result<()> {
         intact: sim.dynamics.network.links.intact.clone(),
         anchor_force: sim
             .dynamics
+            .warm
             .anchor_force
+            .iter()
+            .map(|a| a.to_array())
+            .collect(),
+        traction: sim
+            .dynamics
+            .warm
+            .traction
             .iter()
             .map(|a| a.to_array())
             .collect(),

@@ -34,7 +34,7 @@ pub struct CoupledParams {
 impl Default for CoupledParams {
     fn default() -> Self {
         CoupledParams {
-            tolerance: 1e-12,
+            tolerance: 1e-10,
             max_iterations: 60,
         }
     }
@@ -68,6 +68,15 @@ pub struct CoupledSolution {
     pub traction: Vec<DVec3>,
     /// Coupling iterations used (fast path; 0 for the dense path).
     pub iterations: usize,
+}
+
+/// What the fast solve starts from and leaves for the next one: the anchor forces (lab) and
+/// the swimmer's tractions (swimmer frame) of the previous instant. Empty vectors mean
+/// "unknown" (zeros are used).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WarmStart {
+    pub anchor_force: Vec<DVec3>,
+    pub traction: Vec<DVec3>,
 }
 
 /// Everything that is precomputed once per run.
@@ -144,18 +153,22 @@ impl CoupledSystem {
             .solve(&self.model, None, DVec3::ZERO, self.motor_torque)
     }
 
-    /// The fast solve. `anchor_force` is the warm start (lab frame, one per anchor; zeros if
-    /// unknown) and is overwritten with the converged f_A.
+    /// The fast solve, from `warm` (updated with this instant's converged values). When the
+    /// previous tractions are known, the anchor forces are first predicted from them at the
+    /// new configuration (half a Gauss–Seidel sweep that needs no swimmer solve).
     pub fn solve(
         &mut self,
         eval: &dyn Evaluator,
         inst: &Instant,
-        anchor_force: &mut [DVec3],
+        warm: &mut WarmStart,
         out: &mut CoupledSolution,
     ) -> Result<()> {
         let n = inst.positions.len();
         let na = self.anchors.len();
-        assert_eq!(anchor_force.len(), na, "one warm-start force per anchor");
+        if warm.anchor_force.len() != na {
+            warm.anchor_force = vec![DVec3::ZERO; na];
+        }
+        let anchor_force = &mut warm.anchor_force;
         let r = inst.rotation;
         let rt = r.transpose();
         let mu = self.model.viscosity;
@@ -197,6 +210,24 @@ impl CoupledSystem {
         sc.v_anchor.resize(na, DVec3::ZERO);
         let mut iterations = 0;
         let mut previous_change = f64::INFINITY;
+        if let (Some(lu), true) = (&self.anchor_lu, warm.traction.len() == ns) {
+            eval.surface_velocities(
+                &sc.anchors_sw,
+                &self.model.surface,
+                &warm.traction,
+                eps_s,
+                mu,
+                &mut sc.v_anchor,
+            );
+            let rhs = Mat::from_fn(3 * na, 1, |i, _| {
+                let v = r * (sc.u0_anchor[i / 3] + sc.v_anchor[i / 3]);
+                -v[i % 3]
+            });
+            let fa = lu.solve(&rhs);
+            for (k, f) in sc.fa_sw.iter_mut().enumerate() {
+                *f = rt * DVec3::new(fa[(3 * k, 0)], fa[(3 * k + 1, 0)], fa[(3 * k + 2, 0)]);
+            }
+        }
         let sol = loop {
             iterations += 1;
             if na > 0 {
@@ -303,6 +334,8 @@ impl CoupledSystem {
         out.motor_rate = sol.motor_rate;
         out.anchor_force.clear();
         out.anchor_force.extend_from_slice(anchor_force);
+        warm.traction.clear();
+        warm.traction.extend_from_slice(&sol.traction);
         out.traction = sol.traction;
         out.iterations = iterations;
         Ok(())

@@ -2,4 +2,4 @@
 
 pub mod coupled;
 
-pub use coupled::{CoupledParams, CoupledSolution, CoupledSystem, Instant};
+pub use coupled::{CoupledParams, CoupledSolution, CoupledSystem, Instant, WarmStart};
