@@ -38,6 +38,8 @@ pub struct RunConfig {
     pub break_free_tolerance: f64,
     /// cpu, gpu or auto.
     pub backend: String,
+    /// Precision of the GPU sums: auto (f64 where offered), f32 or f64.
+    pub precision: String,
     pub ode: crate::ode::OdeOptions,
     pub coupling: crate::solve::CoupledParams,
 }
@@ -51,6 +53,7 @@ impl Default for RunConfig {
             checkpoint_interval: 0.05,
             break_free_tolerance: 0.02,
             backend: "auto".into(),
+            precision: "auto".into(),
             ode: crate::ode::OdeOptions::default(),
             coupling: crate::solve::CoupledParams::default(),
         }
@@ -460,6 +463,15 @@ impl Config {
                 message: format!(
                     "run.backend = {:?}: expected \"cpu\", \"gpu\" or \"auto\"",
                     r.backend
+                ),
+            });
+        }
+        if !["auto", "f32", "f64"].contains(&r.precision.as_str()) {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "run.precision = {:?}: expected \"auto\", \"f32\" or \"f64\"",
+                    r.precision
                 ),
             });
         }

@@ -6,6 +6,7 @@
 //! these units), velocities in μm/s. All sums include the factor 1/(8πμ).
 
 pub mod cpu;
+pub mod gpu;
 
 use glam::DVec3;
 
@@ -36,6 +37,11 @@ impl Targets<'_> {
 pub trait Evaluator: Send + Sync {
     /// A short description (backend and device).
     fn name(&self) -> String;
+
+    /// The floating-point precision of the sums ("f64" or "f32").
+    fn precision(&self) -> &'static str {
+        "f64"
+    }
 
     /// u_i = Σ_j S_ε(x_i − y_j) f_j for point forces f_j at y_j (`out` is overwritten).
     fn point_velocities(

@@ -146,20 +146,26 @@ impl Surface {
             )
             .0
         } else {
-            let shapes = far_shapes();
-            let mut acc = [0.0; 36];
-            for q in 0..7 {
-                let st = sym_tensor(x - self.far_points[e][q], eps2);
-                let w = self.far_weights[e][q];
-                for k in 0..6 {
-                    let wk = w * shapes[q][k];
-                    for c in 0..6 {
-                        acc[6 * k + c] += wk * st[c];
-                    }
+            self.far_influence(x, e, eps2)
+        }
+    }
+
+    /// The far rule (Radon's 7 points, geometry precomputed) applied to the influence of
+    /// element e at x, whatever the distance.
+    pub fn far_influence(&self, x: DVec3, e: usize, eps2: f64) -> Influence {
+        let shapes = far_shapes();
+        let mut acc = [0.0; 36];
+        for q in 0..7 {
+            let st = sym_tensor(x - self.far_points[e][q], eps2);
+            let w = self.far_weights[e][q];
+            for k in 0..6 {
+                let wk = w * shapes[q][k];
+                for c in 0..6 {
+                    acc[6 * k + c] += wk * st[c];
                 }
             }
-            acc
         }
+        acc
     }
 
     /// The far rule's point forces of a nodal density on element e: F_q = w_q J_q f(ξ_q).

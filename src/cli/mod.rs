@@ -1,6 +1,7 @@
 //! The command line: one file per subcommand; errors are returned to main, which prints them.
 
 pub mod bench;
+pub mod info;
 pub mod mesh;
 pub mod network;
 pub mod newtonian;
@@ -34,6 +35,8 @@ pub enum Command {
     Run(run::Args),
     /// Continue a killed or stopped run from its checkpoint.
     Resume(run::ResumeArgs),
+    /// List the GPU adapters wgpu sees and which one a run would take.
+    Info(info::Args),
     /// Time the right-hand side (fast and brute-force paths) and project a whole run.
     Bench(bench::Args),
 }
@@ -47,6 +50,7 @@ pub fn run(cli: Cli) -> swimnet::Result<()> {
         Some(Command::Run(a)) => run::run(a),
         Some(Command::Resume(a)) => run::resume_cmd(a),
         Some(Command::Bench(a)) => bench::run(a),
+        Some(Command::Info(a)) => info::run(a),
         None => run::demo(),
     }
 }

@@ -20,19 +20,45 @@ use crate::solve::{CoupledSolution, CoupledSystem};
 use dynamics::{centre, orientations, Dynamics, Layout, Work};
 use metrics::{MetricsSetup, MetricsState, NewtonianRef, Row, RowInput};
 
-/// The evaluator a config asks for.
-pub fn evaluator(backend: &str, source: &str) -> Result<Box<dyn Evaluator>> {
-    match backend {
-        "cpu" | "auto" => Ok(Box::new(CpuEvaluator::default())),
-        "gpu" => Err(Error::Config {
+/// The evaluator a config asks for: `cpu`; `gpu` (the best adapter there is, software
+/// adapters included; an error when there is none); `auto` (a hardware GPU when there is one,
+/// else the CPU — never a software adapter). `precision`: "auto" (f64 where the adapter
+/// offers it), "f32" or "f64"; the CPU always computes in f64.
+pub fn evaluator(backend: &str, precision: &str, source: &str) -> Result<Box<dyn Evaluator>> {
+    use crate::backend::gpu::{choose, Choice, GpuDevice, GpuEvaluator, Precision};
+    let want = match precision {
+        "auto" => None,
+        "f32" => Some(Precision::F32),
+        "f64" => Some(Precision::F64),
+        other => {
+            return Err(Error::Config {
+                file: source.into(),
+                message: format!("run.precision = {other:?}: expected auto, f32 or f64"),
+            })
+        }
+    };
+    let choice = match backend {
+        "cpu" => return Ok(Box::new(CpuEvaluator::default())),
+        "auto" => Choice::Hardware,
+        "gpu" => Choice::Any,
+        other => {
+            return Err(Error::Config {
+                file: source.into(),
+                message: format!("run.backend = {other:?}: expected cpu, gpu or auto"),
+            })
+        }
+    };
+    match choose(choice) {
+        Some((adapter, summary)) => {
+            let dev = GpuDevice::open(&adapter, summary, want)?;
+            Ok(Box::new(GpuEvaluator::new(dev)))
+        }
+        None if choice == Choice::Hardware => Ok(Box::new(CpuEvaluator::default())),
+        None => Err(Error::Config {
             file: source.into(),
-            message: "run.backend = \"gpu\": this build of swimnet has no GPU backend yet; use \
-                      \"cpu\" (or \"auto\", which takes the CPU when no GPU backend exists)"
+            message: "run.backend = \"gpu\": wgpu finds no GPU adapter on this machine (see \
+                      `swimnet info`); use \"cpu\", or \"auto\" to take a GPU only when there is one"
                 .into(),
-        }),
-        other => Err(Error::Config {
-            file: source.into(),
-            message: format!("run.backend = {other:?}: expected cpu, gpu or auto"),
         }),
     }
 }
@@ -75,7 +101,7 @@ impl Simulation {
     /// cached one with the right key is given), initial state.
     pub fn new(cfg: LoadedConfig, cached: Option<NewtonianRef>) -> Result<Self> {
         let c = cfg.config.clone();
-        let eval = evaluator(&c.run.backend, &cfg.source)?;
+        let eval = evaluator(&c.run.backend, &c.run.precision, &cfg.source)?;
         let model = crate::swimmer::model(&cfg)?;
         let network = crate::network::from_config(&cfg)?
             .unwrap_or_else(|| Network::new(Vec::new(), Vec::new(), Links::default()));

@@ -1,0 +1,66 @@
+// Velocities at many targets from many regularized point forces (SPEC §2):
+//   u_i = scale · Σ_j [ f_j (r² + 2ε²) + (f_j·d) d ] / (r² + ε²)^{3/2},  d = x_i − y_j,
+// scale = 1/(8πμ). One thread per target; sources are staged through workgroup memory in
+// tiles of WG. Only arithmetic and sqrt are used (exact in f64 on every backend; naga's f64
+// exp/log/pow/trigonometry are not, wgpu issue 6087).
+// The first line is replaced by `alias real = f64;` for the double-precision variant.
+alias real = f32;
+
+struct Params {
+    n_targets: u32,
+    n_sources: u32,
+    eps2: real,
+    scale: real,
+}
+
+@group(0) @binding(0) var<uniform> params: Params;
+// 4 reals per target: x, y, z, unused
+@group(0) @binding(1) var<storage, read> targets: array<real>;
+// 8 reals per source: y (x, y, z, unused), f (x, y, z, unused)
+@group(0) @binding(2) var<storage, read> sources: array<real>;
+// 4 reals per target
+@group(0) @binding(3) var<storage, read_write> velocities: array<real>;
+
+const WG: u32 = 64u;
+var<workgroup> tile_pos: array<vec3<real>, 64>;
+var<workgroup> tile_force: array<vec3<real>, 64>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
+    let i = gid.x;
+    let in_range = i < params.n_targets;
+    var x = vec3<real>(0.0, 0.0, 0.0);
+    if in_range {
+        x = vec3<real>(targets[4u * i], targets[4u * i + 1u], targets[4u * i + 2u]);
+    }
+    let eps2 = params.eps2;
+    var acc = vec3<real>(0.0, 0.0, 0.0);
+    for (var base = 0u; base < params.n_sources; base += WG) {
+        let j = base + lid.x;
+        if j < params.n_sources {
+            tile_pos[lid.x] = vec3<real>(sources[8u * j], sources[8u * j + 1u], sources[8u * j + 2u]);
+            tile_force[lid.x] = vec3<real>(sources[8u * j + 4u], sources[8u * j + 5u], sources[8u * j + 6u]);
+        } else {
+            tile_pos[lid.x] = vec3<real>(0.0, 0.0, 0.0);
+            tile_force[lid.x] = vec3<real>(0.0, 0.0, 0.0);
+        }
+        workgroupBarrier();
+        let count = min(WG, params.n_sources - base);
+        for (var k = 0u; k < count; k++) {
+            let d = x - tile_pos[k];
+            let f = tile_force[k];
+            let r2 = dot(d, d);
+            let s = r2 + eps2;
+            let h2 = 1.0 / (s * sqrt(s));
+            let h1 = (r2 + 2.0 * eps2) * h2;
+            acc += f * h1 + d * (dot(f, d) * h2);
+        }
+        workgroupBarrier();
+    }
+    if in_range {
+        velocities[4u * i] = acc.x * params.scale;
+        velocities[4u * i + 1u] = acc.y * params.scale;
+        velocities[4u * i + 2u] = acc.z * params.scale;
+        velocities[4u * i + 3u] = 0.0;
+    }
+}

@@ -1,0 +1,249 @@
+//! The GPU evaluator: the far-field (point-like) work on the GPU, the near-field quadrature
+//! on the CPU with exactly the CPU path's rules.
+//!
+//! - Point sums: entirely on the GPU.
+//! - Surface sums: the far rule of every element is a set of point forces, summed on the GPU
+//!   for every target; then, for each (target, element) pair that the CPU path treats as
+//!   near, the CPU adds its adaptive integral and takes away the far-rule value the GPU
+//!   included.
+//! - Blocks: the far-rule entries of all (target, node) pairs on the GPU; near and singular
+//!   pairs corrected on the CPU the same way.
+
+use glam::DVec3;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use super::block::Block;
+use super::point_sums::PointSums;
+use super::{GpuDevice, Precision};
+use crate::backend::cpu::CpuEvaluator;
+use crate::backend::{Evaluator, Targets};
+use crate::bem::element::far_shapes;
+use crate::bem::{Scratch, Surface};
+use crate::error::Result;
+use crate::kernel::cortez2005::{apply, prefactor};
+
+pub struct GpuEvaluator {
+    pub device: GpuDevice,
+    point_sums: PointSums,
+    block: Block,
+    cpu: CpuEvaluator,
+    failed: AtomicBool,
+}
+
+impl GpuEvaluator {
+    pub fn new(device: GpuDevice) -> Self {
+        GpuEvaluator {
+            point_sums: PointSums::new(&device),
+            block: Block::new(&device),
+            device,
+            cpu: CpuEvaluator::default(),
+            failed: AtomicBool::new(false),
+        }
+    }
+
+    pub fn precision(&self) -> Precision {
+        self.device.precision
+    }
+
+    /// Has the GPU failed (every call then runs on the CPU)?
+    pub fn has_failed(&self) -> bool {
+        self.failed.load(Ordering::SeqCst)
+    }
+
+    fn fail(&self, what: &str, e: crate::Error) {
+        if !self.failed.swap(true, Ordering::SeqCst) {
+            eprintln!("swimnet: GPU {what} failed ({e}); carrying on with the CPU backend");
+        }
+    }
+
+    fn surface_far(
+        &self,
+        targets: &[DVec3],
+        surface: &Surface,
+        density: &[DVec3],
+        epsilon: f64,
+        viscosity: f64,
+        out: &mut [DVec3],
+    ) -> Result<Vec<[DVec3; 7]>> {
+        let shapes = far_shapes();
+        let far: Vec<[DVec3; 7]> = surface
+            .mesh
+            .elements
+            .par_iter()
+            .enumerate()
+            .map(|(e, el)| {
+                let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
+                surface.far_forces(e, &d, &shapes)
+            })
+            .collect();
+        let pts: Vec<DVec3> = surface.far_points.iter().flatten().copied().collect();
+        let forces: Vec<DVec3> = far.iter().flatten().copied().collect();
+        self.point_sums.run(
+            &self.device,
+            targets,
+            &pts,
+            &forces,
+            epsilon,
+            prefactor(viscosity),
+            out,
+        )?;
+        Ok(far)
+    }
+}
+
+impl Evaluator for GpuEvaluator {
+    fn name(&self) -> String {
+        let a = &self.device.adapter;
+        format!(
+            "gpu ({}, {}, {}, {}){}",
+            a.name,
+            a.device_type,
+            a.backend,
+            self.device.precision.name(),
+            if self.has_failed() {
+                " — failed, running on the CPU"
+            } else {
+                ""
+            }
+        )
+    }
+
+    fn precision(&self) -> &'static str {
+        if self.has_failed() {
+            "f64"
+        } else {
+            self.device.precision.name()
+        }
+    }
+
+    fn point_velocities(
+        &self,
+        targets: &[DVec3],
+        sources: &[DVec3],
+        forces: &[DVec3],
+        epsilon: f64,
+        viscosity: f64,
+        out: &mut [DVec3],
+    ) {
+        if !self.has_failed() {
+            match self.point_sums.run(
+                &self.device,
+                targets,
+                sources,
+                forces,
+                epsilon,
+                prefactor(viscosity),
+                out,
+            ) {
+                Ok(()) => return,
+                Err(e) => self.fail("point sums", e),
+            }
+        }
+        self.cpu
+            .point_velocities(targets, sources, forces, epsilon, viscosity, out)
+    }
+
+    fn surface_velocities(
+        &self,
+        targets: &[DVec3],
+        surface: &Surface,
+        density: &[DVec3],
+        epsilon: f64,
+        viscosity: f64,
+        out: &mut [DVec3],
+    ) {
+        if self.has_failed() {
+            return self
+                .cpu
+                .surface_velocities(targets, surface, density, epsilon, viscosity, out);
+        }
+        let far = match self.surface_far(targets, surface, density, epsilon, viscosity, out) {
+            Ok(f) => f,
+            Err(e) => {
+                self.fail("surface sums", e);
+                return self
+                    .cpu
+                    .surface_velocities(targets, surface, density, epsilon, viscosity, out);
+            }
+        };
+        let eps2 = epsilon * epsilon;
+        let c = prefactor(viscosity);
+        out.par_iter_mut().zip(targets.par_iter()).for_each_init(
+            Scratch::default,
+            |scratch, (u, &x)| {
+                let mut corr = DVec3::ZERO;
+                for (e, el) in surface.mesh.elements.iter().enumerate() {
+                    if surface.is_near(x, e) {
+                        let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
+                        corr += surface.element_velocity(x, e, &d, eps2, scratch);
+                        for (p, f) in surface.far_points[e].iter().zip(&far[e]) {
+                            corr -= apply(x - *p, *f, eps2);
+                        }
+                    }
+                }
+                *u += corr * c;
+            },
+        );
+    }
+
+    fn assemble(
+        &self,
+        targets: Targets,
+        surface: &Surface,
+        epsilon: f64,
+        viscosity: f64,
+        out: &mut [f64],
+        ld: usize,
+    ) {
+        if self.has_failed() {
+            return self
+                .cpu
+                .assemble(targets, surface, epsilon, viscosity, out, ld);
+        }
+        let pts: Vec<DVec3> = match targets {
+            Targets::SurfaceNodes => surface.mesh.nodes.clone(),
+            Targets::Points(p) => p.to_vec(),
+        };
+        let c = prefactor(viscosity);
+        if let Err(e) = self
+            .block
+            .run(&self.device, &pts, surface, epsilon, c, out, ld)
+        {
+            self.fail("block assembly", e);
+            return self
+                .cpu
+                .assemble(targets, surface, epsilon, viscosity, out, ld);
+        }
+        let eps2 = epsilon * epsilon;
+        let nt = pts.len();
+        out[..3 * nt * ld]
+            .par_chunks_mut(3 * ld)
+            .enumerate()
+            .for_each_init(Scratch::default, |scratch, (i, rows)| {
+                let x = pts[i];
+                for (e, el) in surface.mesh.elements.iter().enumerate() {
+                    let local = match targets {
+                        Targets::SurfaceNodes => el.iter().position(|&k| k == i),
+                        Targets::Points(_) => None,
+                    };
+                    if local.is_none() && !surface.is_near(x, e) {
+                        continue;
+                    }
+                    let exact = surface.influence(x, e, local, eps2, scratch);
+                    let far = surface.far_influence(x, e, eps2);
+                    for (k, &n) in el.iter().enumerate() {
+                        let t: [f64; 6] =
+                            std::array::from_fn(|m| c * (exact[6 * k + m] - far[6 * k + m]));
+                        let col = 3 * n;
+                        let full = [[t[0], t[1], t[2]], [t[1], t[3], t[4]], [t[2], t[4], t[5]]];
+                        for a in 0..3 {
+                            for b in 0..3 {
+                                rows[a * ld + col + b] += full[a][b];
+                            }
+                        }
+                    }
+                }
+            });
+    }
+}

@@ -1,0 +1,263 @@
+//! The WGSL kernels against the CPU path, on whatever adapter wgpu finds (in CI: Mesa's
+//! lavapipe, installed by .ci/run). Tolerances: f32 — error per velocity (or entry) at most
+//! 1e-5 of the largest; f64 — at most 1e-12. Where no adapter exists the tests say that they
+//! were skipped and why — except in CI with lavapipe installed, where that is a failure.
+
+mod common;
+
+use glam::DVec3;
+use swimnet::backend::cpu::CpuEvaluator;
+use swimnet::backend::gpu::{choose, Choice, GpuDevice, GpuEvaluator, Precision};
+use swimnet::backend::{Evaluator, Targets};
+use swimnet::config::{Config, LoadedConfig};
+use swimnet::rng::SplitMix64;
+
+fn lavapipe_installed() -> bool {
+    ["/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d"]
+        .iter()
+        .any(|d| {
+            std::fs::read_dir(d)
+                .map(|r| {
+                    r.filter_map(|e| e.ok())
+                        .any(|e| e.file_name().to_string_lossy().starts_with("lvp_icd"))
+                })
+                .unwrap_or(false)
+        })
+}
+
+/// The GPU evaluator in precision `p`, or None (with the reason printed) when the tests
+/// cannot run here.
+fn gpu(p: Precision) -> Option<GpuEvaluator> {
+    match choose(Choice::Any) {
+        Some((adapter, s)) => {
+            if p == Precision::F64 && !s.shader_f64 {
+                eprintln!("skipped: the adapter {} has no SHADER_F64", s.name);
+                return None;
+            }
+            let dev = GpuDevice::open(&adapter, s, Some(p)).expect("the adapter opens");
+            Some(GpuEvaluator::new(dev))
+        }
+        None => {
+            if std::env::var("CI").as_deref() == Ok("true") && lavapipe_installed() {
+                panic!("CI with lavapipe installed, but wgpu finds no adapter (is XDG_RUNTIME_DIR set?)");
+            }
+            eprintln!("skipped: wgpu finds no GPU adapter on this machine");
+            None
+        }
+    }
+}
+
+fn tolerance(p: Precision) -> f64 {
+    match p {
+        Precision::F32 => 1e-5,
+        Precision::F64 => 1e-12,
+    }
+}
+
+fn worst(a: &[DVec3], b: &[DVec3]) -> f64 {
+    let scale = b.iter().map(|v| v.length()).fold(0.0, f64::max);
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (*x - *y).length())
+        .fold(0.0, f64::max)
+        / scale
+}
+
+fn random_points(n: usize, seed: u64, scale: f64) -> Vec<DVec3> {
+    let mut r = SplitMix64::new(seed);
+    (0..n)
+        .map(|_| DVec3::new(r.uniform() - 0.5, r.uniform() - 0.5, r.uniform() - 0.5) * scale)
+        .collect()
+}
+
+fn point_sums(p: Precision) {
+    let Some(g) = gpu(p) else { return };
+    // more targets and sources than one workgroup tile, not multiples of it
+    let targets = random_points(1000, 1, 4.0);
+    let mut sources = random_points(1501, 2, 4.0);
+    sources[7] = targets[3]; // a target on a source (r = 0)
+    let forces = random_points(1501, 3, 100.0);
+    let mut a = vec![DVec3::ZERO; targets.len()];
+    let mut b = vec![DVec3::ZERO; targets.len()];
+    g.point_velocities(&targets, &sources, &forces, 0.0796, 1.3, &mut a);
+    CpuEvaluator::default().point_velocities(&targets, &sources, &forces, 0.0796, 1.3, &mut b);
+    let e = worst(&a, &b);
+    eprintln!("point sums {}: {e:.3e}", p.name());
+    assert!(e <= tolerance(p), "point sums {}: {e:.3e}", p.name());
+    assert!(!g.has_failed());
+}
+
+#[test]
+fn point_sums_f32() {
+    point_sums(Precision::F32)
+}
+
+#[test]
+fn point_sums_f64() {
+    point_sums(Precision::F64)
+}
+
+fn coarse() -> (swimnet::bem::swimmer::SwimmerModel, Vec<DVec3>) {
+    let mut c = Config::default();
+    c.mesh.body_vertices = 42;
+    c.mesh.flagellum_around = 4;
+    c.mesh.flagellum_along = 24;
+    let cfg = LoadedConfig {
+        config: c,
+        ..LoadedConfig::builtin()
+    };
+    let (m, sol, _) = swimnet::swimmer::newtonian(&cfg, &CpuEvaluator::default()).unwrap();
+    (m, sol.traction)
+}
+
+fn surface_sums(p: Precision) {
+    let Some(g) = gpu(p) else { return };
+    let (m, traction) = coarse();
+    let s = &m.surface;
+    // far targets, and near ones just off the surface (0.002–0.05 μm along the normal)
+    let mut targets = random_points(300, 5, 12.0);
+    targets.retain(|x| s.mesh.nodes.iter().all(|n| (*x - *n).length() > 0.5));
+    let far_count = targets.len();
+    let ne = s.mesh.elements.len();
+    for (e, d) in [(3usize, 0.002), (40, 0.01), (ne / 2, 0.05), (ne - 1, 0.02)] {
+        let (x, _, _) = s.mesh.element(e).eval(0.2, 0.3);
+        targets.push(x + s.mesh.normal(e, 0.2, 0.3) * d);
+    }
+    let mut a = vec![DVec3::ZERO; targets.len()];
+    let mut b = vec![DVec3::ZERO; targets.len()];
+    g.surface_velocities(&targets, s, &traction, m.epsilon, 1.0, &mut a);
+    CpuEvaluator::default().surface_velocities(&targets, s, &traction, m.epsilon, 1.0, &mut b);
+    let (ef, en) = (
+        worst(&a[..far_count], &b[..far_count]),
+        worst(&a[far_count..], &b[far_count..]),
+    );
+    eprintln!("surface sums {}: far {ef:.3e}, near {en:.3e}", p.name());
+    assert!(
+        ef <= tolerance(p) && en <= tolerance(p),
+        "surface sums {}: far {ef:.3e} near {en:.3e}",
+        p.name()
+    );
+}
+
+#[test]
+fn surface_sums_near_and_far_f32() {
+    surface_sums(Precision::F32)
+}
+
+#[test]
+fn surface_sums_near_and_far_f64() {
+    surface_sums(Precision::F64)
+}
+
+fn blocks(p: Precision) {
+    let Some(g) = gpu(p) else { return };
+    let s = swimnet::bem::Surface::new(
+        swimnet::mesh::sphere::sphere(0.6, 60, DVec3::ZERO).unwrap(),
+        Default::default(),
+    );
+    let nn = s.mesh.nodes.len();
+    let ld = 3 * nn + 5; // a leading dimension wider than the block
+                         // the surface's own nodes (singular and near pairs) and points off it
+    let pts = {
+        let mut v = random_points(40, 9, 5.0);
+        v.push(DVec3::new(0.61, 0.0, 0.0));
+        v
+    };
+    for targets in [Targets::SurfaceNodes, Targets::Points(&pts)] {
+        let nt = targets.len(&s);
+        let mut a = vec![7.0; 3 * nt * ld];
+        let mut b = vec![7.0; 3 * nt * ld];
+        g.assemble(targets, &s, 4e-5, 1.0, &mut a, ld);
+        CpuEvaluator::default().assemble(targets, &s, 4e-5, 1.0, &mut b, ld);
+        let scale = b.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let err = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+            / scale;
+        eprintln!("block {}: {err:.3e}", p.name());
+        assert!(err <= tolerance(p), "block {}: {err:.3e}", p.name());
+        // the columns past the block are left alone
+        assert!((0..3 * nt).all(|r| (3 * nn..ld).all(|c| a[r * ld + c] == 7.0)));
+    }
+}
+
+#[test]
+fn matrix_blocks_f32() {
+    blocks(Precision::F32)
+}
+
+#[test]
+fn matrix_blocks_f64() {
+    blocks(Precision::F64)
+}
+
+#[test]
+fn short_coupled_run_matches_the_cpu() {
+    if gpu(Precision::F64).is_none() {
+        return;
+    }
+    let text = r#"
+[mesh]
+body_vertices = 30
+flagellum_around = 4
+flagellum_along = 16
+[network]
+nodes = [2, 4, 4]
+[run]
+t_end = 0.01
+output_interval = 0.002
+vtk_interval = 0.0
+checkpoint_interval = 0.0
+precision = "f64"
+[run.ode]
+rtol = 1e-5
+atol = 1e-7
+"#;
+    let d = common::tempdir();
+    let cfg = d.path().join("c.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let mut sums = Vec::new();
+    for backend in ["cpu", "gpu"] {
+        let out = d.path().join(backend);
+        let o = common::swimnet(&[
+            "run",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--backend",
+            backend,
+            "-q",
+        ]);
+        assert!(
+            o.status.success(),
+            "{backend}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        sums.push(v);
+    }
+    assert!(
+        sums[1]["backend"].as_str().unwrap().starts_with("gpu"),
+        "{}",
+        sums[1]["backend"]
+    );
+    assert_eq!(sums[1]["precision"], "f64");
+    for key in [
+        "mean_speed_norm",
+        "min_speed_norm",
+        "max_speed_norm",
+        "mean_pe_fN_um",
+    ] {
+        let (a, b) = (
+            sums[0][key].as_f64().unwrap(),
+            sums[1][key].as_f64().unwrap(),
+        );
+        let rel = (a - b).abs() / a.abs().max(1e-300);
+        eprintln!("{key}: cpu {a} gpu {b} ({rel:.2e})");
+        assert!(rel < 1e-8, "{key}: cpu {a} gpu {b}");
+    }
+}
