@@ -21,12 +21,12 @@ fn every_shipped_config_loads_and_builds_its_network() {
     for p in all {
         let cfg = LoadedConfig::from_file(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
         let net = swimnet::network::from_config(&cfg).unwrap().unwrap();
-        assert_eq!(
-            (net.node_count(), net.links.len(), net.anchor_count()),
-            (864, 6396, 264),
-            "{}",
-            p.display()
-        );
+        let expected = swimnet::network::lattice::counts(cfg.config.network.nodes);
+        let got = (net.node_count(), net.links.len(), net.anchor_count());
+        assert_eq!(got, expected, "{}", p.display());
+        if !p.ends_with("large_lattice.toml") {
+            assert_eq!(expected, (864, 6396, 264), "{}", p.display());
+        }
     }
 }
 

@@ -197,16 +197,15 @@ fn bad_run_settings_are_named() {
     let cfg = write_config(d.path(), CONFIG);
     let out = swimnet(&["run", &cfg, "-q", "--backend", "quantum"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("run.backend"));
-    let out = swimnet(&[
-        "run",
-        &cfg,
-        "-q",
-        "--backend",
-        "gpu",
-        "--out",
-        d.path().join("g").to_str().unwrap(),
-    ]);
+    let cfg = write_config(
+        d.path(),
+        &CONFIG.replace("[run]", "[run]\nprecision = \"f16\""),
+    );
+    let out = swimnet(&["run", &cfg, "-q"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1));
-    assert!(err.contains("no GPU backend"), "{err}");
+    assert!(
+        err.contains("run.precision") && err.contains("f32"),
+        "{err}"
+    );
 }
