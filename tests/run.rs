@@ -209,3 +209,57 @@ fn bad_run_settings_are_named() {
         "{err}"
     );
 }
+
+#[test]
+fn no_adapter_gpu_is_refused_and_auto_takes_the_cpu() {
+    // WGPU_BACKEND=metal on Linux leaves wgpu with no adapter at all.
+    let d = common::tempdir();
+    let cfg = write_config(d.path(), &CONFIG.replace("t_end = 0.04", "t_end = 0.004"));
+    let run = |backend: &str, out: &str| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_swimnet"))
+            .args([
+                "run",
+                &cfg,
+                "-q",
+                "--backend",
+                backend,
+                "--out",
+                d.path().join(out).to_str().unwrap(),
+            ])
+            .env("WGPU_BACKEND", "metal")
+            .output()
+            .unwrap()
+    };
+    let out = run("gpu", "g");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no GPU adapter") && !err.contains("panicked"),
+        "{err}"
+    );
+    let out = run("auto", "a");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&d.path().join("a"));
+    assert!(
+        s["backend"].as_str().unwrap().starts_with("cpu"),
+        "{}",
+        s["backend"]
+    );
+    assert_eq!(s["precision"], "f64");
+    let info = std::process::Command::new(env!("CARGO_BIN_EXE_swimnet"))
+        .args(["info"])
+        .env("WGPU_BACKEND", "metal")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(
+        info.status.success()
+            && text.contains("adapters wgpu sees (0)")
+            && text.contains("the CPU (no hardware GPU)"),
+        "{text}"
+    );
+}
