@@ -63,8 +63,7 @@ impl Block {
         let p = dev.precision;
         let nn = surface.mesh.nodes.len();
         let (start, pts) = node_points(surface);
-        let start_bytes: Vec<u8> = start.iter().flat_map(|s| s.to_le_bytes()).collect();
-        let sbuf = dev.storage("node_start", &start_bytes);
+        let sbuf = dev.storage("node_start", bytemuck::cast_slice(&start));
         let pbuf = dev.storage("points", &p.bytes(&pts));
         let row_bytes = 9 * nn * p.size();
         let max = dev.max_binding() as usize;

@@ -49,7 +49,7 @@ impl Precision {
     pub fn bytes(self, v: &[f64]) -> Vec<u8> {
         match self {
             Precision::F32 => v.iter().flat_map(|x| (*x as f32).to_le_bytes()).collect(),
-            Precision::F64 => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Precision::F64 => bytemuck::cast_slice(v).to_vec(),
         }
     }
     pub fn values(self, b: &[u8]) -> Vec<f64> {
@@ -58,10 +58,8 @@ impl Precision {
                 .chunks_exact(4)
                 .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
                 .collect(),
-            Precision::F64 => b
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-                .collect(),
+            // The read-back buffer has no alignment guarantee: copy out unaligned.
+            Precision::F64 => bytemuck::pod_collect_to_vec(b),
         }
     }
 }
