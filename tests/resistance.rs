@@ -66,7 +66,7 @@ fn sphere_errors_fall_with_refinement() {
         assert!(w[1].0 < w[0].0, "translation errors {errs:?}");
         assert!(w[1].1 < w[0].1, "rotation errors {errs:?}");
     }
-    assert!(errs[2].0 < 5e-4 && errs[2].1 < 5e-4, "{errs:?}");
+    assert!(errs[2].0 < 5e-5 && errs[2].1 < 5e-5, "{errs:?}");
 }
 
 #[test]
@@ -112,7 +112,15 @@ fn prolate_spheroid_from_a_mesh_file() {
     assert_eq!(read.nodes.len(), spheroid.nodes.len());
     let r = resistance(read, mu);
     let [fx, fy, tx, ty] = spheroid_exact(a, b, mu);
-    let tol = 3e-3;
+    eprintln!(
+        "prolate spheroid 2:1, {} nodes: relative errors Fx {:.2e} Fy {:.2e} Tx {:.2e} Ty {:.2e}",
+        spheroid.nodes.len(),
+        rel(r[0][0], fx),
+        rel(r[1][1], fy),
+        rel(r[3][3], tx),
+        rel(r[4][4], ty)
+    );
+    let tol = 1e-4;
     assert!(rel(r[0][0], fx) < tol, "Fx {} vs {fx}", r[0][0]);
     assert!(rel(r[1][1], fy) < tol, "Fy {} vs {fy}", r[1][1]);
     assert!(rel(r[2][2], fy) < tol, "Fz {} vs {fy}", r[2][2]);
