@@ -4,7 +4,6 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::{Evaluator, Targets};
-use crate::bem::element::far_shapes;
 use crate::bem::{Scratch, Surface};
 use crate::kernel::cortez2005::{apply, prefactor};
 
@@ -75,17 +74,7 @@ impl Evaluator for CpuEvaluator {
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
         // The far field as point forces at the far rule's points, computed once per density.
-        let shapes = far_shapes();
-        let far: Vec<[DVec3; 7]> = surface
-            .mesh
-            .elements
-            .par_iter()
-            .enumerate()
-            .map(|(e, el)| {
-                let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
-                surface.far_forces(e, &d, &shapes)
-            })
-            .collect();
+        let far = surface.all_far_forces(density);
         out.par_chunks_mut(self.params.chunk)
             .zip(targets.par_chunks(self.params.chunk))
             .for_each_init(Scratch::default, |scratch, (o, t)| {

@@ -180,6 +180,21 @@ impl Surface {
         })
     }
 
+    /// [`Surface::far_forces`] of every element for a nodal density (in parallel).
+    pub fn all_far_forces(&self, density: &[DVec3]) -> Vec<[DVec3; 7]> {
+        use rayon::prelude::*;
+        let shapes = far_shapes();
+        self.mesh
+            .elements
+            .par_iter()
+            .enumerate()
+            .map(|(e, el)| {
+                let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
+                self.far_forces(e, &d, &shapes)
+            })
+            .collect()
+    }
+
     /// ∫_e 8πμ S_ε(x − ξ) f(ξ) dS with f = Σ_k N_k f_k, for a target that is not a node
     /// (the far field included; [`Surface::far_forces`] gives a faster far field).
     pub fn element_velocity(

@@ -79,6 +79,55 @@ pub struct WarmStart {
     pub traction: Vec<DVec3>,
 }
 
+/// The anchor half of a Gauss–Seidel sweep.
+struct AnchorSide<'a> {
+    lu: &'a PartialPivLu<f64>,
+    /// Anchor positions in the swimmer frame.
+    positions: &'a [DVec3],
+    /// Velocity at the anchors from the known node forces (swimmer frame).
+    known: &'a [DVec3],
+    /// R_F.
+    rotation: DMat3,
+}
+
+impl AnchorSide<'_> {
+    /// The anchor forces (swimmer frame, into `fa`) that hold the anchors at rest given the
+    /// swimmer's tractions: A_AA f_A = −(u0 + A_AS f_S), solved in the lab frame, where A_AA
+    /// was factored. Returns (|Δf_A|², |f_A|²).
+    fn update(
+        &self,
+        eval: &dyn Evaluator,
+        model: &SwimmerModel,
+        traction: &[DVec3],
+        scratch: &mut [DVec3],
+        fa: &mut [DVec3],
+    ) -> (f64, f64) {
+        let r = self.rotation;
+        eval.surface_velocities(
+            self.positions,
+            &model.surface,
+            traction,
+            model.epsilon,
+            model.viscosity,
+            scratch,
+        );
+        let rhs = Mat::from_fn(3 * fa.len(), 1, |i, _| {
+            let v = r * (self.known[i / 3] + scratch[i / 3]);
+            -v[i % 3]
+        });
+        let x = self.lu.solve(&rhs);
+        let rt = r.transpose();
+        let (mut diff, mut norm) = (0.0, 0.0);
+        for (k, f) in fa.iter_mut().enumerate() {
+            let new = rt * DVec3::new(x[(3 * k, 0)], x[(3 * k + 1, 0)], x[(3 * k + 2, 0)]);
+            diff += (new - *f).length_squared();
+            norm += new.length_squared();
+            *f = new;
+        }
+        (diff, norm)
+    }
+}
+
 /// Everything that is precomputed once per run.
 pub struct CoupledSystem {
     pub model: SwimmerModel,
@@ -211,22 +260,19 @@ impl CoupledSystem {
         let mut iterations = 0;
         let mut previous_change = f64::INFINITY;
         if let (Some(lu), true) = (&self.anchor_lu, warm.traction.len() == ns) {
-            eval.surface_velocities(
-                &sc.anchors_sw,
-                &self.model.surface,
+            let anchors = AnchorSide {
+                lu,
+                positions: &sc.anchors_sw,
+                known: &sc.u0_anchor,
+                rotation: r,
+            };
+            anchors.update(
+                eval,
+                &self.model,
                 &warm.traction,
-                eps_s,
-                mu,
                 &mut sc.v_anchor,
+                &mut sc.fa_sw,
             );
-            let rhs = Mat::from_fn(3 * na, 1, |i, _| {
-                let v = r * (sc.u0_anchor[i / 3] + sc.v_anchor[i / 3]);
-                -v[i % 3]
-            });
-            let fa = lu.solve(&rhs);
-            for (k, f) in sc.fa_sw.iter_mut().enumerate() {
-                *f = rt * DVec3::new(fa[(3 * k, 0)], fa[(3 * k + 1, 0)], fa[(3 * k + 2, 0)]);
-            }
         }
         let sol = loop {
             iterations += 1;
@@ -249,27 +295,19 @@ impl CoupledSystem {
                 self.operator
                     .solve(&self.model, Some(&sc.u_bg), rep_sw, self.motor_torque)?;
             let Some(lu) = &self.anchor_lu else { break sol };
-            eval.surface_velocities(
-                &sc.anchors_sw,
-                &self.model.surface,
+            let anchors = AnchorSide {
+                lu,
+                positions: &sc.anchors_sw,
+                known: &sc.u0_anchor,
+                rotation: r,
+            };
+            let (diff, norm) = anchors.update(
+                eval,
+                &self.model,
                 &sol.traction,
-                eps_s,
-                mu,
                 &mut sc.v_anchor,
+                &mut sc.fa_sw,
             );
-            // A_AA f_A = −(u0 + A_AS f_S) at the anchors, solved in the lab frame.
-            let rhs = Mat::from_fn(3 * na, 1, |i, _| {
-                let v = r * (sc.u0_anchor[i / 3] + sc.v_anchor[i / 3]);
-                -v[i % 3]
-            });
-            let fa = lu.solve(&rhs);
-            let (mut diff, mut norm) = (0.0, 0.0);
-            for (k, f) in sc.fa_sw.iter_mut().enumerate() {
-                let new = rt * DVec3::new(fa[(3 * k, 0)], fa[(3 * k + 1, 0)], fa[(3 * k + 2, 0)]);
-                diff += (new - *f).length_squared();
-                norm += new.length_squared();
-                *f = new;
-            }
             if !(diff.is_finite() && norm.is_finite()) {
                 return Err(Error::Solve("the anchor forces are not finite".into()));
             }

@@ -18,7 +18,6 @@ use super::point_sums::PointSums;
 use super::{GpuDevice, Precision};
 use crate::backend::cpu::CpuEvaluator;
 use crate::backend::{Evaluator, Targets};
-use crate::bem::element::far_shapes;
 use crate::bem::{Scratch, Surface};
 use crate::error::Result;
 use crate::kernel::cortez2005::{apply, prefactor};
@@ -66,17 +65,7 @@ impl GpuEvaluator {
         viscosity: f64,
         out: &mut [DVec3],
     ) -> Result<Vec<[DVec3; 7]>> {
-        let shapes = far_shapes();
-        let far: Vec<[DVec3; 7]> = surface
-            .mesh
-            .elements
-            .par_iter()
-            .enumerate()
-            .map(|(e, el)| {
-                let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
-                surface.far_forces(e, &d, &shapes)
-            })
-            .collect();
+        let far = surface.all_far_forces(density);
         let pts: Vec<DVec3> = surface.far_points.iter().flatten().copied().collect();
         let forces: Vec<DVec3> = far.iter().flatten().copied().collect();
         self.point_sums.run(
