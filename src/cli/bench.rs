@@ -3,7 +3,6 @@ use std::time::Instant;
 
 use swimnet::config::LoadedConfig;
 use swimnet::ode::Rhs;
-use swimnet::sim::dynamics::Layout;
 use swimnet::sim::Simulation;
 use swimnet::solve::Instant as Inst;
 
@@ -61,8 +60,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     // Brute force: forces, then the whole dense system assembled and solved, then the rates.
     let t = Instant::now();
     let total = sim.dynamics.forces(&y);
-    let (q, rf) = swimnet::sim::dynamics::orientations(&y);
-    let _ = q;
+    let (_, rf) = swimnet::sim::dynamics::orientations(&y);
     let inst = Inst {
         centre: swimnet::sim::dynamics::centre(&y),
         rotation: rf,
@@ -120,7 +118,6 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "projected_run_s": projected,
         "t_end_s": cfg.config.run.t_end,
         "state_dim": n,
-        "layout_pos_offset": Layout::POS,
     });
     if a.json {
         println!("{v}");

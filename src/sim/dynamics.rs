@@ -141,8 +141,7 @@ impl Rhs for Dynamics {
             dy[o + 2] = v.z;
         }
         let r0 = self.layout.rest();
-        let (head, rates) = dy.split_at_mut(r0);
-        let _ = head;
+        let rates = &mut dy[r0..];
         self.network
             .rest_length_rates(&self.work.pos, &y[r0..], &mut rates[..self.layout.links]);
         if let Some(i) = dy.iter().position(|v| !v.is_finite()) {
