@@ -301,6 +301,18 @@ fn non_negative(file: &str, key: &str, v: f64, what: &str) -> Result<()> {
     }
 }
 
+/// A dashpot constant: η > 0, with inf meaning a Hookean spring.
+fn dashpot(file: &str, key: &str, v: f64) -> Result<()> {
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Config {
+            file: file.into(),
+            message: format!("{key} = {v}: expected η > 0 in mPa·s, or inf (Hookean)"),
+        })
+    }
+}
+
 fn at_least(file: &str, key: &str, v: usize, min: usize) -> Result<()> {
     if v >= min {
         Ok(())
@@ -377,15 +389,7 @@ impl Config {
             });
         }
         non_negative(f, "network.stiffness", n.stiffness, "stiffness E in mPa")?;
-        if n.viscosity.is_nan() || n.viscosity <= 0.0 {
-            return Err(Error::Config {
-                file: f.into(),
-                message: format!(
-                    "network.viscosity = {}: expected η > 0 in mPa·s, or inf (Hookean)",
-                    n.viscosity
-                ),
-            });
-        }
+        dashpot(f, "network.viscosity", n.viscosity)?;
         if !(0.0..0.5).contains(&n.perturbation) {
             return Err(Error::Config {
                 file: f.into(),
@@ -409,14 +413,7 @@ impl Config {
                 non_negative(f, &format!("{key}.stiffness"), e, "stiffness E in mPa")?;
             }
             if let Some(eta) = r.viscosity {
-                if eta.is_nan() || eta <= 0.0 {
-                    return Err(Error::Config {
-                        file: f.into(),
-                        message: format!(
-                            "{key}.viscosity = {eta}: expected η > 0 in mPa·s, or inf"
-                        ),
-                    });
-                }
+                dashpot(f, &format!("{key}.viscosity"), eta)?;
             }
         }
         if n.nodes_file.is_some() != n.links_file.is_some() {

@@ -65,14 +65,13 @@ impl GpuEvaluator {
         viscosity: f64,
         out: &mut [DVec3],
     ) -> Result<Vec<[DVec3; 7]>> {
+        // The far-rule points and their forces are already contiguous: no copies.
         let far = surface.all_far_forces(density);
-        let pts: Vec<DVec3> = surface.far_points.iter().flatten().copied().collect();
-        let forces: Vec<DVec3> = far.iter().flatten().copied().collect();
         self.point_sums.run(
             &self.device,
             targets,
-            &pts,
-            &forces,
+            surface.far_points.as_flattened(),
+            far.as_flattened(),
             epsilon,
             prefactor(viscosity),
             out,
