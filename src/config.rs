@@ -488,6 +488,15 @@ impl Config {
             r.coupling.max_iterations,
             1,
         )?;
+        let bt = r.coupling.basis_tolerance;
+        if !(0.0..1.0).contains(&bt) {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "run.coupling.basis_tolerance = {bt}: expected a number in [0, 1) (0 turns the reduced basis off)"
+                ),
+            });
+        }
         self.quadrature
             .validate("quadrature.")
             .map_err(|message| Error::Config {

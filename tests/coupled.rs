@@ -12,7 +12,9 @@ use swimnet::network::lattice::{lattice, LatticeSpec};
 use swimnet::network::repulsion::{default_decay_length, Repulsion};
 use swimnet::network::Network;
 use swimnet::sim::Simulation;
-use swimnet::solve::{CoupledParams, CoupledSolution, CoupledSystem, Instant, WarmStart};
+use swimnet::solve::{
+    AnchorReach, CoupledParams, CoupledSolution, CoupledSystem, Instant, WarmStart,
+};
 
 const RS: f64 = 0.6204;
 const TAU: f64 = 1000.0;
@@ -58,11 +60,15 @@ struct Case {
 }
 
 fn mid_traverse(stiffness: f64) -> Case {
+    mid_traverse_in(stiffness, [3, 4, 4])
+}
+
+fn mid_traverse_in(stiffness: f64, nodes: [usize; 3]) -> Case {
     let centre = DVec3::new(1.3, 0.05, -0.03);
     let rotation = DMat3::from_euler(glam::EulerRot::ZYX, 0.05, -0.04, 2.1);
     let s = 2.0 * RS;
     let mut net = lattice(&LatticeSpec {
-        nodes: [3, 4, 4],
+        nodes,
         spacing: s,
         x0: centre.x - s,
         stiffness,
@@ -196,6 +202,68 @@ fn fast_solve_equals_brute_force_mid_traverse() {
         .collect();
     assert!(max_norm(&df) <= tol * famax);
     assert!(residual <= 1e-9 * d.velocity.length());
+}
+
+/// The same comparison with the reduced basis of the anchors' fields in use: the corrections
+/// it gives (measured discards) keep the fast solve equal to the brute force at 1e-9, and it
+/// is really used (most corrections come from it once the first, large ones are done). The
+/// lattice is as wide as the paper's (12 × 12 nodes across), so that the anchors are as far.
+#[test]
+fn reduced_basis_corrections_equal_brute_force() {
+    let c = mid_traverse_in(25.0, [3, 12, 12]);
+    let model = coarse_model();
+    let axis = c.rotation * model.axis.normalize();
+    let mut sys = system(model, &c.net);
+    let anchors: Vec<DVec3> = sys.anchors.iter().map(|&a| c.pos[a]).collect();
+    let reach = AnchorReach::new(&anchors, c.centre, axis, 0.0).unwrap();
+    let rank = sys.build_anchor_basis(&reach);
+    assert!(rank > 10, "basis rank {rank}");
+    let (d, _) = sys
+        .solve_dense(&CpuEvaluator::default(), &instant(&c))
+        .unwrap();
+    // A cold start, then an instant nearby from the first one's warm start.
+    let f = fast(&mut sys, &c);
+    let mut moved = mid_traverse_in(25.0, [3, 12, 12]);
+    moved.rotation = DMat3::from_rotation_x(0.02) * moved.rotation;
+    moved.centre += DVec3::new(0.01, 0.0, 0.0);
+    let mut warm = WarmStart {
+        anchor_force: f.anchor_force.clone(),
+        traction: f.traction.clone(),
+    };
+    let mut m = CoupledSolution::default();
+    sys.solve(
+        &CpuEvaluator::default(),
+        &instant(&moved),
+        &mut warm,
+        &mut m,
+    )
+    .unwrap();
+    let (dm, _) = sys
+        .solve_dense(&CpuEvaluator::default(), &instant(&moved))
+        .unwrap();
+    let stats = sys.stats;
+    eprintln!("rank {rank}, {stats:?}");
+    assert!(stats.reduced > stats.exact, "{stats:?}");
+    let tol = 1e-9;
+    for (f, d) in [(&f, &d), (&m, &dm)] {
+        assert!((f.velocity - d.velocity).length() <= tol * d.velocity.length());
+        assert!((f.body_rate - d.body_rate).length() <= tol * d.body_rate.length());
+        assert!((f.motor_rate - d.motor_rate).abs() <= tol * d.motor_rate.abs());
+        let dv: Vec<DVec3> = f
+            .node_velocity
+            .iter()
+            .zip(&d.node_velocity)
+            .map(|(a, b)| *a - *b)
+            .collect();
+        assert!(max_norm(&dv) <= tol * max_norm(&d.node_velocity));
+        let df: Vec<DVec3> = f
+            .anchor_force
+            .iter()
+            .zip(&d.anchor_force)
+            .map(|(a, b)| *a - *b)
+            .collect();
+        assert!(max_norm(&df) <= tol * max_norm(&d.anchor_force));
+    }
 }
 
 #[test]

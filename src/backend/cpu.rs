@@ -5,7 +5,8 @@ use rayon::prelude::*;
 
 use super::{Evaluator, Targets};
 use crate::bem::{Scratch, Surface};
-use crate::kernel::cortez2005::{apply, prefactor};
+use crate::kernel::cortez2005::prefactor;
+use crate::kernel::sums::PointSoa;
 
 /// Tunables of the CPU evaluator.
 #[derive(Clone, Copy, Debug)]
@@ -43,15 +44,13 @@ impl Evaluator for CpuEvaluator {
         assert_eq!(targets.len(), out.len(), "one output per target");
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
+        let soa = PointSoa::new(sources, forces);
+        let all = 0..soa.len();
         out.par_chunks_mut(self.params.chunk)
             .zip(targets.par_chunks(self.params.chunk))
             .for_each(|(o, t)| {
                 for (u, &x) in o.iter_mut().zip(t) {
-                    let mut acc = DVec3::ZERO;
-                    for (&y, &f) in sources.iter().zip(forces) {
-                        acc += apply(x - y, f, eps2);
-                    }
-                    *u = acc * c;
+                    *u = soa.velocity(x, all.clone(), eps2) * c;
                 }
             });
     }
@@ -73,26 +72,33 @@ impl Evaluator for CpuEvaluator {
         assert_eq!(targets.len(), out.len(), "one output per target");
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
-        // The far field as point forces at the far rule's points, computed once per density.
+        // The far field as point forces at the far rule's points, computed once per density;
+        // element e's points are 7e..7e+7.
         let far = surface.all_far_forces(density);
+        let soa = PointSoa::new(surface.far_points.as_flattened(), far.as_flattened());
         out.par_chunks_mut(self.params.chunk)
             .zip(targets.par_chunks(self.params.chunk))
-            .for_each_init(Scratch::default, |scratch, (o, t)| {
-                for (u, &x) in o.iter_mut().zip(t) {
-                    let mut acc = DVec3::ZERO;
-                    for (e, el) in surface.mesh.elements.iter().enumerate() {
-                        if surface.is_near(x, e) {
+            .for_each_init(
+                || (Scratch::default(), Vec::new()),
+                |(scratch, near), (o, t)| {
+                    for (u, &x) in o.iter_mut().zip(t) {
+                        surface.near_elements(x, near);
+                        let mut acc = DVec3::ZERO;
+                        let mut start = 0;
+                        for &e in near.iter() {
+                            acc += soa.velocity(x, start..7 * e, eps2);
+                            start = 7 * e + 7;
+                        }
+                        acc += soa.velocity(x, start..soa.len(), eps2);
+                        for &e in near.iter() {
+                            let el = &surface.mesh.elements[e];
                             let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
                             acc += surface.element_velocity(x, e, &d, eps2, scratch);
-                        } else {
-                            for (p, f) in surface.far_points[e].iter().zip(&far[e]) {
-                                acc += apply(x - *p, *f, eps2);
-                            }
                         }
+                        *u = acc * c;
                     }
-                    *u = acc * c;
-                }
-            });
+                },
+            );
     }
 
     fn assemble(

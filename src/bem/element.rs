@@ -54,6 +54,23 @@ pub struct Surface {
     /// geometry of the far field does not depend on the target, so it is computed once.
     pub far_points: Vec<[DVec3; 7]>,
     pub far_weights: Vec<[f64; 7]>,
+    /// A sphere outside which no target is near any element (centre, radius).
+    pub near_bound: (DVec3, f64),
+}
+
+/// The smallest sphere about the centroids' mean that holds every element's near zone (with a
+/// little slack for rounding).
+fn near_bound(centres: &[DVec3], radii: &[f64], near_factor: f64) -> (DVec3, f64) {
+    if centres.is_empty() {
+        return (DVec3::ZERO, 0.0);
+    }
+    let c = centres.iter().copied().sum::<DVec3>() / centres.len() as f64;
+    let r = centres
+        .iter()
+        .zip(radii)
+        .map(|(&p, &r)| (p - c).length() + near_factor * r)
+        .fold(0.0, f64::max);
+    (c, r * (1.0 + 1e-12) + 1e-12)
 }
 
 /// The shape functions at the far rule's points (the same on every element).
@@ -71,7 +88,8 @@ pub struct Scratch {
 impl Surface {
     pub fn new(mesh: Mesh, params: QuadParams) -> Self {
         let geoms: Vec<ElementGeom> = (0..mesh.elements.len()).map(|e| mesh.element(e)).collect();
-        let (centres, radii) = geoms.iter().map(|g| g.centre_radius()).unzip();
+        let (centres, radii): (Vec<DVec3>, Vec<f64>) =
+            geoms.iter().map(|g| g.centre_radius()).unzip();
         let (far_points, far_weights) = geoms
             .iter()
             .map(|g| {
@@ -85,6 +103,7 @@ impl Surface {
                 (pts, w)
             })
             .unzip();
+        let near_bound = near_bound(&centres, &radii, params.near_factor);
         Surface {
             mesh,
             geoms,
@@ -92,6 +111,7 @@ impl Surface {
             radii,
             far_points,
             far_weights,
+            near_bound,
             duffy: DuffyRules::new(params.singular_order),
             params,
         }
@@ -100,6 +120,17 @@ impl Surface {
     #[inline]
     pub fn is_near(&self, x: DVec3, e: usize) -> bool {
         (x - self.centres[e]).length() < self.params.near_factor * self.radii[e]
+    }
+
+    /// The elements that are near `x` (in order) into `out`; none when x is outside
+    /// [`Surface::near_bound`].
+    pub fn near_elements(&self, x: DVec3, out: &mut Vec<usize>) {
+        out.clear();
+        let (c, r) = self.near_bound;
+        if (x - c).length() >= r {
+            return;
+        }
+        out.extend((0..self.centres.len()).filter(|&e| self.is_near(x, e)));
     }
 
     /// ∫_e 8πμ S_ε(x − ξ) N_k dS for k = 0..6. `local` is Some(k) when x is node k of e.

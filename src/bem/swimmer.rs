@@ -21,7 +21,7 @@
 //! on the axis, so its surface is the same set of points at every phase): the whole matrix is
 //! constant in the swimmer frame and is assembled and factored once ([`SwimmerOperator`]).
 
-use faer::linalg::solvers::PartialPivLu;
+use faer::linalg::solvers::DenseSolveCore;
 use faer::prelude::*;
 use glam::{DMat3, DVec3};
 use serde::Serialize;
@@ -185,7 +185,9 @@ impl SwimmerModel {
         b
     }
 
-    fn unpack(&self, x: &[f64]) -> Result<SwimmerSolution> {
+    /// The solution vector (tractions, U, Ω_B, Ω_F) as a [`SwimmerSolution`]; an error if any
+    /// value is not finite.
+    pub fn unpack(&self, x: &[f64]) -> Result<SwimmerSolution> {
         if x.iter().any(|v| !v.is_finite()) {
             return Err(Error::Solve(
                 "the swimmer system gave non-finite values (singular matrix?)".into(),
@@ -244,9 +246,15 @@ impl SwimmerSolution {
     }
 }
 
-/// The swimmer system assembled and LU-factored once, in the swimmer frame.
+/// The swimmer system assembled once in the swimmer frame and inverted (LU with partial
+/// pivoting, then the explicit inverse). Applying the inverse is one matrix–vector product,
+/// which streams the matrix once on all cores: for the default 5335² system on two cores
+/// about 12 ms against 21–28 ms for the two triangular solves with the LU factors (it is
+/// memory-bound either way). The inverse also gives, in one product, the responses of the
+/// reduced basis of the coupling ([`crate::solve::AnchorBasis`]). Setting it up costs about
+/// 4 s more than the factorization alone, once per run.
 pub struct SwimmerOperator {
-    lu: PartialPivLu<f64>,
+    inverse: Mat<f64>,
     dim: usize,
 }
 
@@ -254,13 +262,33 @@ impl SwimmerOperator {
     pub fn new(model: &SwimmerModel, eval: &dyn Evaluator) -> Self {
         let d = model.dim();
         let a = to_mat(&model.assemble_system(eval), d, d, d);
-        SwimmerOperator {
-            lu: a.partial_piv_lu(),
-            dim: d,
-        }
+        let inverse = a.partial_piv_lu().inverse();
+        SwimmerOperator { inverse, dim: d }
     }
 
-    /// Solve with the factored matrix (inputs in the swimmer frame).
+    /// The order of the system (3N + 7).
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// x = A⁻¹ b (swimmer frame).
+    pub fn apply(&self, b: &[f64]) -> Vec<f64> {
+        assert_eq!(b.len(), self.dim, "right-hand side of the swimmer system");
+        let x = &self.inverse * faer::ColRef::from_slice(b);
+        x.iter().copied().collect()
+    }
+
+    /// A⁻¹ B for several right-hand sides at once (columns of `b`, dim × k).
+    pub fn apply_many(&self, b: MatRef<'_, f64>) -> Mat<f64> {
+        assert_eq!(
+            b.nrows(),
+            self.dim,
+            "right-hand sides of the swimmer system"
+        );
+        &self.inverse * b
+    }
+
+    /// Solve with the inverted matrix (inputs in the swimmer frame).
     pub fn solve(
         &self,
         model: &SwimmerModel,
@@ -269,10 +297,7 @@ impl SwimmerOperator {
         motor_torque: f64,
     ) -> Result<SwimmerSolution> {
         let b = model.rhs(background, repulsion, motor_torque);
-        let bm = Mat::from_fn(self.dim, 1, |i, _| b[i]);
-        let x = self.lu.solve(&bm);
-        let xs: Vec<f64> = (0..self.dim).map(|i| x[(i, 0)]).collect();
-        model.unpack(&xs)
+        model.unpack(&self.apply(&b))
     }
 }
 

@@ -89,6 +89,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         sim.integrator.state.accepted,
     );
     let i0 = sim.dynamics.total_iterations;
+    let st0 = sim.dynamics.system.stats;
     let t = Instant::now();
     while sim.t < period {
         sim.step(period)?;
@@ -98,6 +99,14 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let steps_per_rotation = (sim.integrator.state.accepted - s0) as f64;
     let iterations_per_rhs =
         (sim.dynamics.total_iterations - i0) as f64 / rhs_per_rotation.max(1.0);
+    let st = sim.dynamics.system.stats;
+    let rhs_ms_in_run = rotation_s * 1e3 / rhs_per_rotation.max(1.0);
+    let basis_rank = sim
+        .dynamics
+        .system
+        .basis
+        .as_ref()
+        .map_or(0, |b| b.rank());
     let rotations = cfg.config.run.t_end * sim.reference.motor_hz;
     let projected = rotations * rotation_s;
     let v = serde_json::json!({
@@ -115,6 +124,10 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "steps_per_rotation": steps_per_rotation,
         "rotation_wall_s": rotation_s,
         "coupling_iterations_per_rhs": iterations_per_rhs,
+        "rhs_ms_in_run": rhs_ms_in_run,
+        "basis_rank": basis_rank,
+        "corrections_reduced": st.reduced - st0.reduced,
+        "corrections_exact": st.exact - st0.exact,
         "projected_run_s": projected,
         "t_end_s": cfg.config.run.t_end,
         "state_dim": n,
@@ -139,6 +152,11 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         );
         println!("  fast vs brute-force velocity       {agree:10.2e} (relative)");
         println!("  per flagellar rotation             {rhs_per_rotation} right-hand sides, {steps_per_rotation} steps, {rotation_s:.2} s, {iterations_per_rhs:.2} coupling iterations per right-hand side");
+        println!(
+            "  in that rotation                   {rhs_ms_in_run:10.2} ms per right-hand side; coupling corrections {} from the reduced basis (rank {basis_rank}), {} exact",
+            st.reduced - st0.reduced,
+            st.exact - st0.exact
+        );
         println!(
             "  projected run to t = {} s         {:.0} s ({:.1} min)",
             cfg.config.run.t_end,

@@ -16,7 +16,7 @@ use crate::error::{Error, Result};
 use crate::network::repulsion::Repulsion;
 use crate::network::{Links, Network};
 use crate::ode::{Dopri5, Rhs};
-use crate::solve::{CoupledSolution, CoupledSystem};
+use crate::solve::{AnchorReach, CoupledSolution, CoupledSystem};
 use dynamics::{centre, orientations, Dynamics, Layout, Work};
 use metrics::{MetricsSetup, MetricsState, NewtonianRef, Row, RowInput};
 
@@ -146,6 +146,17 @@ impl Simulation {
                 }
             }
         };
+        // The reduced basis of the coupling: anchors as seen from a swimmer that starts at
+        // the origin along its axis and travels at most 1.25·U_N·t_end.
+        let mut system = system;
+        if let Some(reach) = AnchorReach::new(
+            &anchor_pos,
+            DVec3::ZERO,
+            system.model.axis.normalize(),
+            1.25 * reference.speed_um_s * c.run.t_end,
+        ) {
+            system.build_anchor_basis(&reach);
+        }
         let layout = Layout {
             nodes: network.node_count(),
             links: network.links.len(),

@@ -230,7 +230,21 @@ impl Driver {
 }
 
 fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> {
-    match drive_inner(sim, d, opts) {
+    let system = &sim.dynamics.system;
+    if let Some(b) = &system.basis {
+        d.log(&format!(
+            "coupling: reduced basis of the anchors' fields, rank {} from {} sample points",
+            b.rank(),
+            b.samples
+        ));
+    }
+    let result = drive_inner(sim, d, opts);
+    let st = sim.dynamics.system.stats;
+    d.log(&format!(
+        "coupling: {} full swimmer solves, {} corrections from the reduced basis, {} exact",
+        st.full, st.reduced, st.exact
+    ));
+    match result {
         Ok(()) => {
             write_summary(sim, d, "completed", None)?;
             d.log(&format!("completed at t = {:.6e} s", sim.t));

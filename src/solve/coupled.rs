@@ -16,6 +16,7 @@ use faer::linalg::solvers::PartialPivLu;
 use faer::prelude::*;
 use glam::{DMat3, DVec3};
 
+use super::basis::{AnchorBasis, AnchorReach};
 use crate::backend::{Evaluator, Targets};
 use crate::bem::swimmer::{SwimmerModel, SwimmerOperator};
 use crate::error::{Error, Result};
@@ -25,10 +26,15 @@ use crate::kernel::cortez2005::point_block;
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CoupledParams {
-    /// Stop when |Δf_A| ≤ tolerance·|f_A|, or when the change has stopped falling (round-off)
-    /// below 1000·tolerance.
+    /// Stop when the relative error of f_A is below `tolerance`: when |Δf_A| ≤ tolerance·|f_A|,
+    /// or when the error left after a sweep, estimated from the observed linear convergence
+    /// (ρ/(1−ρ)·|Δf_A|, ρ the ratio of the last two changes, ρ < ½), is; or when the change
+    /// has stopped falling (round-off) below 1000·tolerance.
     pub tolerance: f64,
     pub max_iterations: usize,
+    /// Rank cut of the reduced basis of the anchors' fields, relative to its largest pivot
+    /// (0: no basis, every correction applies the whole inverse).
+    pub basis_tolerance: f64,
 }
 
 impl Default for CoupledParams {
@@ -36,6 +42,7 @@ impl Default for CoupledParams {
         CoupledParams {
             tolerance: 1e-10,
             max_iterations: 60,
+            basis_tolerance: 1e-8,
         }
     }
 }
@@ -139,6 +146,9 @@ pub struct CoupledSystem {
     pub anchors: Vec<usize>,
     anchor_lu: Option<PartialPivLu<f64>>,
     pub params: CoupledParams,
+    /// The reduced basis of the anchors' fields (see [`CoupledSystem::build_anchor_basis`]).
+    pub basis: Option<AnchorBasis>,
+    pub stats: CouplingStats,
     scratch: Scratch,
 }
 
@@ -155,6 +165,28 @@ struct Scratch {
     fa_sw: Vec<DVec3>,
     surface_u: Vec<DVec3>,
     point_u: Vec<DVec3>,
+    traction: Vec<DVec3>,
+    fa_old: Vec<DVec3>,
+    dfa: Vec<DVec3>,
+}
+
+/// How the coupling's swimmer solves were done, summed over a run (not checkpointed).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CouplingStats {
+    /// Full solves (one per instant).
+    pub full: u64,
+    /// Corrections from the reduced basis.
+    pub reduced: u64,
+    /// Corrections applied with the whole inverse (the basis did not hold the change).
+    pub exact: u64,
+}
+
+/// A correction from the reduced basis may leave out a part of its right-hand side of norm
+/// up to DISCARD_FRACTION · tolerance · |b|, b the instant's whole swimmer right-hand side.
+pub const DISCARD_FRACTION: f64 = 1e-2;
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
 impl CoupledSystem {
@@ -192,8 +224,29 @@ impl CoupledSystem {
             anchors,
             anchor_lu,
             params,
+            basis: None,
+            stats: CouplingStats::default(),
             scratch: Scratch::default(),
         }
+    }
+
+    /// Build the reduced basis of the anchors' fields for anchors seen from the swimmer
+    /// as `reach` says (with `params.basis_tolerance`; 0 means none). Returns its rank.
+    pub fn build_anchor_basis(&mut self, reach: &AnchorReach) -> usize {
+        self.basis = None;
+        if self.anchors.is_empty() || self.params.basis_tolerance <= 0.0 {
+            return 0;
+        }
+        let samples = reach.samples(self.model.axis.normalize());
+        self.basis = AnchorBasis::new(
+            self.model.nodes(),
+            &samples,
+            self.node_epsilon,
+            self.model.viscosity,
+            self.params.basis_tolerance,
+            &self.operator,
+        );
+        self.basis.as_ref().map_or(0, AnchorBasis::rank)
     }
 
     /// The Newtonian swimmer (no network), in the swimmer frame.
@@ -274,37 +327,44 @@ impl CoupledSystem {
                 &mut sc.fa_sw,
             );
         }
-        let sol = loop {
-            iterations += 1;
-            if na > 0 {
-                eval.point_velocities(
-                    swimmer_nodes,
-                    &sc.anchors_sw,
-                    &sc.fa_sw,
-                    eps_n,
-                    mu,
-                    &mut sc.u_a,
-                );
-                for ((b, u0), ua) in sc.u_bg.iter_mut().zip(&sc.u0_swimmer).zip(&sc.u_a) {
-                    *b = *u0 + *ua;
-                }
-            } else {
-                sc.u_bg.copy_from_slice(&sc.u0_swimmer);
+        // The one full solve: the background from the known forces and the predicted f_A.
+        if na > 0 {
+            eval.point_velocities(
+                swimmer_nodes,
+                &sc.anchors_sw,
+                &sc.fa_sw,
+                eps_n,
+                mu,
+                &mut sc.u_a,
+            );
+            for ((b, u0), ua) in sc.u_bg.iter_mut().zip(&sc.u0_swimmer).zip(&sc.u_a) {
+                *b = *u0 + *ua;
             }
-            let sol =
-                self.operator
-                    .solve(&self.model, Some(&sc.u_bg), rep_sw, self.motor_torque)?;
-            let Some(lu) = &self.anchor_lu else { break sol };
+        } else {
+            sc.u_bg.copy_from_slice(&sc.u0_swimmer);
+        }
+        let b = self.model.rhs(Some(&sc.u_bg), rep_sw, self.motor_torque);
+        // A correction may leave out a part of its right-hand side this small (in norm).
+        let allowed = DISCARD_FRACTION * self.params.tolerance * norm(&b);
+        let mut x = self.operator.apply(&b);
+        self.stats.full += 1;
+        sc.traction.resize(ns, DVec3::ZERO);
+        while let Some(lu) = &self.anchor_lu {
+            iterations += 1;
+            for (k, t) in sc.traction.iter_mut().enumerate() {
+                *t = DVec3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
+            }
             let anchors = AnchorSide {
                 lu,
                 positions: &sc.anchors_sw,
                 known: &sc.u0_anchor,
                 rotation: r,
             };
+            sc.fa_old.clone_from(&sc.fa_sw);
             let (diff, norm) = anchors.update(
                 eval,
                 &self.model,
-                &sol.traction,
+                &sc.traction,
                 &mut sc.v_anchor,
                 &mut sc.fa_sw,
             );
@@ -313,14 +373,19 @@ impl CoupledSystem {
             }
             let change = (diff / norm.max(1e-300)).sqrt();
             if change <= self.params.tolerance {
-                break sol;
+                break;
+            }
+            // Linear convergence with ratio ρ: the error left is about ρ/(1−ρ) · change.
+            let ratio = change / previous_change;
+            if iterations >= 2
+                && ratio < 0.5
+                && change * ratio / (1.0 - ratio) <= self.params.tolerance
+            {
+                break;
             }
             // Round-off floor: the change has stopped falling, within 1000× the tolerance.
-            if iterations >= 3
-                && change >= 0.5 * previous_change
-                && change <= 1e3 * self.params.tolerance
-            {
-                break sol;
+            if iterations >= 3 && ratio >= 0.5 && change <= 1e3 * self.params.tolerance {
+                break;
             }
             previous_change = change;
             if iterations >= self.params.max_iterations {
@@ -329,7 +394,40 @@ impl CoupledSystem {
                     iterations, change
                 )));
             }
-        };
+            // The swimmer's response to the change of f_A: from the reduced basis when it
+            // holds the change's field, else exactly.
+            sc.dfa.resize(na, DVec3::ZERO);
+            for ((d, new), old) in sc.dfa.iter_mut().zip(&sc.fa_sw).zip(&sc.fa_old) {
+                *d = *new - *old;
+            }
+            eval.point_velocities(
+                swimmer_nodes,
+                &sc.anchors_sw,
+                &sc.dfa,
+                eps_n,
+                mu,
+                &mut sc.u_a,
+            );
+            let reduced = self
+                .basis
+                .as_ref()
+                .is_some_and(|basis| basis.correct(&sc.u_a, allowed, &mut x));
+            if reduced {
+                self.stats.reduced += 1;
+            } else {
+                let mut db = vec![0.0; x.len()];
+                for (k, u) in sc.u_a.iter().enumerate() {
+                    db[3 * k] = -u.x;
+                    db[3 * k + 1] = -u.y;
+                    db[3 * k + 2] = -u.z;
+                }
+                for (xi, d) in x.iter_mut().zip(self.operator.apply(&db)) {
+                    *xi += d;
+                }
+                self.stats.exact += 1;
+            }
+        }
+        let sol = self.model.unpack(&x)?;
         for (a, f) in anchor_force.iter_mut().zip(&sc.fa_sw) {
             *a = r * *f;
         }

@@ -1,5 +1,7 @@
 //! The instantaneous coupled solve of SPEC §7.
 
+pub mod basis;
 pub mod coupled;
 
+pub use basis::{AnchorBasis, AnchorReach};
 pub use coupled::{CoupledParams, CoupledSolution, CoupledSystem, Instant, WarmStart};
