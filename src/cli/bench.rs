@@ -101,12 +101,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         (sim.dynamics.total_iterations - i0) as f64 / rhs_per_rotation.max(1.0);
     let st = sim.dynamics.system.stats;
     let rhs_ms_in_run = rotation_s * 1e3 / rhs_per_rotation.max(1.0);
-    let basis_rank = sim
-        .dynamics
-        .system
-        .basis
-        .as_ref()
-        .map_or(0, |b| b.rank());
+    let basis_rank = sim.dynamics.system.basis.as_ref().map_or(0, |b| b.rank());
     let rotations = cfg.config.run.t_end * sim.reference.motor_hz;
     let projected = rotations * rotation_s;
     let v = serde_json::json!({

@@ -166,6 +166,8 @@ struct Scratch {
     surface_u: Vec<DVec3>,
     point_u: Vec<DVec3>,
     traction: Vec<DVec3>,
+    free: Vec<usize>,
+    free_pos: Vec<DVec3>,
     fa_old: Vec<DVec3>,
     dfa: Vec<DVec3>,
 }
@@ -435,35 +437,40 @@ impl CoupledSystem {
         for (k, &a) in self.anchors.iter().enumerate() {
             sc.force_sw[a] += sc.fa_sw[k];
         }
-        sc.surface_u.resize(n, DVec3::ZERO);
+        // Only the free nodes: the anchors are at rest by construction.
+        if sc.free.len() + na != n {
+            let mut anchored = vec![false; n];
+            for &a in &self.anchors {
+                anchored[a] = true;
+            }
+            sc.free.clear();
+            sc.free.extend((0..n).filter(|&k| !anchored[k]));
+        }
+        sc.free_pos.clear();
+        sc.free_pos.extend(sc.free.iter().map(|&k| sc.pos_sw[k]));
+        let nf = sc.free.len();
+        sc.surface_u.resize(nf, DVec3::ZERO);
         eval.surface_velocities(
-            &sc.pos_sw,
+            &sc.free_pos,
             &self.model.surface,
             &sol.traction,
             eps_s,
             mu,
             &mut sc.surface_u,
         );
-        sc.point_u.resize(n, DVec3::ZERO);
+        sc.point_u.resize(nf, DVec3::ZERO);
         eval.point_velocities(
-            &sc.pos_sw,
+            &sc.free_pos,
             &sc.pos_sw,
             &sc.force_sw,
             eps_n,
             mu,
             &mut sc.point_u,
         );
+        out.node_velocity.clear();
         out.node_velocity.resize(n, DVec3::ZERO);
-        for ((v, s), p) in out
-            .node_velocity
-            .iter_mut()
-            .zip(&sc.surface_u)
-            .zip(&sc.point_u)
-        {
-            *v = r * (*s + *p);
-        }
-        for &a in &self.anchors {
-            out.node_velocity[a] = DVec3::ZERO;
+        for ((&k, s), p) in sc.free.iter().zip(&sc.surface_u).zip(&sc.point_u) {
+            out.node_velocity[k] = r * (*s + *p);
         }
         out.velocity = r * sol.velocity;
         out.body_rate = r * sol.body_rate;
