@@ -8,6 +8,7 @@
 //!
 //! with f the traction the body exerts on the fluid.
 
+pub mod blocked;
 pub mod element;
 pub mod rigid;
 pub mod swimmer;

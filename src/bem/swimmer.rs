@@ -26,6 +26,7 @@ use faer::prelude::*;
 use glam::{DMat3, DVec3};
 use serde::Serialize;
 
+use super::blocked::BlockedMatrix;
 use super::rigid::to_mat;
 use super::Surface;
 use crate::backend::{Evaluator, Targets};
@@ -247,23 +248,49 @@ impl SwimmerSolution {
 }
 
 /// The swimmer system assembled once in the swimmer frame and inverted (LU with partial
-/// pivoting, then the explicit inverse). Applying the inverse is one matrix–vector product,
-/// which streams the matrix once on all cores: for the default 5335² system on two cores
-/// about 12 ms against 21–28 ms for the two triangular solves with the LU factors (it is
-/// memory-bound either way). The inverse also gives, in one product, the responses of the
-/// reduced basis of the coupling ([`crate::solve::AnchorBasis`]). Setting it up costs about
-/// 4 s more than the factorization alone, once per run.
+/// pivoting, then the explicit inverse), the inverse stored as a [`BlockedMatrix`] over
+/// slabs of nodes across the swimmer's axis. Applying it is one matrix–vector product, which
+/// is memory-bound: for the default 5335² system on two cores about 12 ms with the dense
+/// inverse and about half that blocked, against 21–28 ms for the two triangular solves with
+/// the LU factors. The inverse also gives, in one product, the responses of the reduced
+/// basis of the coupling ([`crate::solve::AnchorBasis`]). Setting it up costs about 5 s more
+/// than the factorization alone, once per run.
 pub struct SwimmerOperator {
-    inverse: Mat<f64>,
+    inverse: BlockedMatrix,
     dim: usize,
 }
+
+/// Nodes per slab of the blocked inverse.
+const SLAB_NODES: usize = 222;
+/// Relative truncation of its low-rank blocks.
+const BLOCK_TOLERANCE: f64 = 1e-14;
 
 impl SwimmerOperator {
     pub fn new(model: &SwimmerModel, eval: &dyn Evaluator) -> Self {
         let d = model.dim();
         let a = to_mat(&model.assemble_system(eval), d, d, d);
         let inverse = a.partial_piv_lu().inverse();
-        SwimmerOperator { inverse, dim: d }
+        drop(a);
+        // Slabs of nodes along the axis (three unknowns each), then the 7 constraint rows.
+        let nodes = model.nodes();
+        let axis = model.axis.normalize();
+        let mut order: Vec<usize> = (0..nodes.len()).collect();
+        order.sort_by(|&i, &j| nodes[i].dot(axis).total_cmp(&nodes[j].dot(axis)));
+        let slabs = (nodes.len() as f64 / SLAB_NODES as f64).round().max(1.0) as usize;
+        let per = nodes.len().div_ceil(slabs).max(1);
+        let mut clusters: Vec<Vec<usize>> = order
+            .chunks(per)
+            .map(|c| {
+                c.iter()
+                    .flat_map(|&k| [3 * k, 3 * k + 1, 3 * k + 2])
+                    .collect()
+            })
+            .collect();
+        clusters.push((3 * nodes.len()..d).collect());
+        SwimmerOperator {
+            inverse: BlockedMatrix::new(inverse.as_ref(), &clusters, BLOCK_TOLERANCE),
+            dim: d,
+        }
     }
 
     /// The order of the system (3N + 7).
@@ -271,11 +298,15 @@ impl SwimmerOperator {
         self.dim
     }
 
+    /// Entries of the stored inverse relative to the dense one.
+    pub fn storage_ratio(&self) -> f64 {
+        self.inverse.storage_ratio()
+    }
+
     /// x = A⁻¹ b (swimmer frame).
     pub fn apply(&self, b: &[f64]) -> Vec<f64> {
         assert_eq!(b.len(), self.dim, "right-hand side of the swimmer system");
-        let x = &self.inverse * faer::ColRef::from_slice(b);
-        x.iter().copied().collect()
+        self.inverse.apply(b)
     }
 
     /// A⁻¹ B for several right-hand sides at once (columns of `b`, dim × k).
@@ -285,7 +316,7 @@ impl SwimmerOperator {
             self.dim,
             "right-hand sides of the swimmer system"
         );
-        &self.inverse * b
+        self.inverse.apply_many(b)
     }
 
     /// Solve with the inverted matrix (inputs in the swimmer frame).

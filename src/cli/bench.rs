@@ -121,6 +121,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "coupling_iterations_per_rhs": iterations_per_rhs,
         "rhs_ms_in_run": rhs_ms_in_run,
         "basis_rank": basis_rank,
+        "inverse_storage_ratio": sim.dynamics.system.inverse_storage_ratio(),
         "corrections_reduced": st.reduced - st0.reduced,
         "corrections_exact": st.exact - st0.exact,
         "projected_run_s": projected,
@@ -136,8 +137,8 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             v["backend"].as_str().unwrap_or("")
         );
         println!(
-            "  swimmer nodes {}, network nodes {} ({} anchors); setup (assemble + factor) {:.2} s",
-            v["swimmer_nodes"], v["network_nodes"], v["anchors"], setup_s
+            "  swimmer nodes {}, network nodes {} ({} anchors); setup (assemble, invert, compress, basis) {:.2} s; inverse stored at {:.3} of dense",
+            v["swimmer_nodes"], v["network_nodes"], v["anchors"], setup_s, sim.dynamics.system.inverse_storage_ratio()
         );
         println!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations)");
         println!("  one right-hand side, brute force   {brute_ms:10.2} ms");

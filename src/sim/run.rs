@@ -231,6 +231,10 @@ impl Driver {
 
 fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> {
     let system = &sim.dynamics.system;
+    d.log(&format!(
+        "coupling: swimmer inverse stored at {:.3} of its dense size (low-rank far blocks)",
+        system.inverse_storage_ratio()
+    ));
     if let Some(b) = &system.basis {
         d.log(&format!(
             "coupling: reduced basis of the anchors' fields, rank {} from {} sample points",

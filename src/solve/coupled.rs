@@ -251,6 +251,11 @@ impl CoupledSystem {
         self.basis.as_ref().map_or(0, AnchorBasis::rank)
     }
 
+    /// Entries of the stored swimmer inverse relative to the dense matrix.
+    pub fn inverse_storage_ratio(&self) -> f64 {
+        self.operator.storage_ratio()
+    }
+
     /// The Newtonian swimmer (no network), in the swimmer frame.
     pub fn newtonian(&self) -> Result<crate::bem::swimmer::SwimmerSolution> {
         self.operator
