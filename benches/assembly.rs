@@ -1,5 +1,5 @@
-//! Assembly and factorization of the default swimmer block (SPEC §7: done once per run), and
-//! the sphere resistance problem.
+//! Assembly, factorization and inversion of the default swimmer block (SPEC §7: done once per
+//! run), and one solve with the LU factors, the dense inverse and the blocked inverse.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use faer::prelude::*;
@@ -19,12 +19,25 @@ fn swimmer_block(c: &mut Criterion) {
     g.bench_function("factor (faer partial-pivoting LU)", |b| {
         b.iter(|| m.partial_piv_lu())
     });
+    // One solve three ways, on the same right-hand side: the LU factors (two triangular
+    // solves), the dense explicit inverse, the blocked inverse that swimnet keeps.
+    let lu = m.partial_piv_lu();
+    let rhs = model.rhs(None, glam::DVec3::ZERO, 1000.0);
+    let rhs_col = Mat::from_fn(d, 1, |i, _| rhs[i]);
+    g.bench_function("solve with the LU factors", |b| {
+        b.iter(|| lu.solve(&rhs_col))
+    });
+    let inverse = {
+        use faer::linalg::solvers::DenseSolveCore;
+        lu.inverse()
+    };
+    g.bench_function("apply the dense inverse", |b| {
+        b.iter(|| &inverse * &rhs_col)
+    });
+    drop(inverse);
     let op = swimnet::bem::swimmer::SwimmerOperator::new(&model, &eval);
-    g.bench_function("solve with the factored block", |b| {
-        b.iter(|| {
-            op.solve(&model, None, glam::DVec3::ZERO, 1000.0)
-                .expect("solve")
-        })
+    g.bench_function("apply the blocked inverse (SwimmerOperator)", |b| {
+        b.iter(|| op.apply(&rhs))
     });
     g.finish();
 }

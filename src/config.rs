@@ -241,7 +241,7 @@ impl LoadedConfig {
     }
 
     /// The built-in demo: a coarser swimmer and a smaller Hookean lattice with dissolution
-    /// off, long enough for the swimmer to enter and cross it (about two minutes on two cores).
+    /// off, long enough for the swimmer to enter and cross it (about 25 s on two cores).
     pub fn demo() -> Self {
         let mut c = Config::default();
         c.mesh.body_vertices = 42;

@@ -148,6 +148,17 @@ fn invalid_config_value_is_named() {
 }
 
 #[test]
+fn invalid_basis_tolerance_is_named() {
+    let d = common::tempdir();
+    let p = d.path().join("c.toml");
+    fs::write(&p, "[run.coupling]\nbasis_tolerance = 1.5\n").unwrap();
+    fails_with(
+        &["newtonian", p.to_str().unwrap()],
+        &["c.toml", "run.coupling.basis_tolerance", "[0, 1)"],
+    );
+}
+
+#[test]
 fn config_with_wrong_type_is_named() {
     let d = common::tempdir();
     let p = d.path().join("c.toml");

@@ -12,7 +12,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let auto = choose(Choice::Hardware).map(|(_, s)| s.name);
     let gpu = choose(Choice::Any).map(|(_, s)| s.name);
     if a.json {
-        let v = serde_json::json!({ "adapters": all, "auto": auto, "gpu": gpu, "cpu_threads": rayon::current_num_threads() });
+        let v = serde_json::json!({ "adapters": all, "auto": auto, "gpu": gpu, "cpu_threads": rayon::current_num_threads(), "cpu_point_sums": swimnet::kernel::sums::simd_path() });
         println!("{v}");
         return Ok(());
     }
@@ -40,8 +40,9 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             .unwrap_or("nothing: no adapter (the run is refused)")
     );
     println!(
-        "--backend cpu:        rayon on {} threads, f64",
-        rayon::current_num_threads()
+        "--backend cpu:        rayon on {} threads, f64 (point sums: {})",
+        rayon::current_num_threads(),
+        swimnet::kernel::sums::simd_path()
     );
     Ok(())
 }
