@@ -261,3 +261,24 @@ atol = 1e-7
         assert!(rel < 1e-8, "{key}: cpu {a} gpu {b}");
     }
 }
+
+/// Device buffers are reused between calls: a small call after a large one (same buffers,
+/// stale values beyond the small sizes) and the large one again still equal the CPU.
+#[test]
+fn reused_buffers_do_not_leak_between_calls() {
+    let p = Precision::F32;
+    let Some(g) = gpu(p) else { return };
+    let cpu = CpuEvaluator::default();
+    for (n, m, seed) in [(700, 900, 10), (37, 45, 20), (700, 900, 30), (5, 3, 40)] {
+        let targets = random_points(n, seed, 3.0);
+        let sources = random_points(m, seed + 1, 3.0);
+        let forces = random_points(m, seed + 2, 50.0);
+        let mut a = vec![DVec3::ZERO; n];
+        let mut b = vec![DVec3::ZERO; n];
+        g.point_velocities(&targets, &sources, &forces, 0.05, 1.0, &mut a);
+        cpu.point_velocities(&targets, &sources, &forces, 0.05, 1.0, &mut b);
+        assert!(!g.has_failed(), "the GPU path fell back to the CPU");
+        let e = worst(&a, &b);
+        assert!(e <= tolerance(p), "{n} × {m}: {e:.3e}");
+    }
+}

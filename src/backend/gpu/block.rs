@@ -63,8 +63,8 @@ impl Block {
         let p = dev.precision;
         let nn = surface.mesh.nodes.len();
         let (start, pts) = node_points(surface);
-        let sbuf = dev.storage("node_start", bytemuck::cast_slice(&start));
-        let pbuf = dev.storage("points", &p.bytes(&pts));
+        let sbuf = dev.storage(bytemuck::cast_slice(&start));
+        let pbuf = dev.storage(&p.bytes(&pts));
         let row_bytes = 9 * nn * p.size();
         let max = dev.max_binding() as usize;
         let chunk = (max / row_bytes.max(1))
@@ -76,7 +76,7 @@ impl Block {
                 .iter()
                 .flat_map(|x| [x.x, x.y, x.z, 0.0])
                 .collect();
-            let tbuf = dev.storage("targets", &p.bytes(&tv));
+            let tbuf = dev.storage(&p.bytes(&tv));
             let out_size = ((t1 - t0) * row_bytes) as u64;
             let obuf = dev.output(out_size);
             let ubuf = dev.uniform(&params(

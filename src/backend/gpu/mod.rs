@@ -152,6 +152,39 @@ pub struct GpuDevice {
     pub precision: Precision,
     pub limits: wgpu::Limits,
     lost: Arc<AtomicBool>,
+    /// Buffers kept for reuse (usage, buffer): a call takes what it needs and gives it back,
+    /// so that a run does not create device buffers at every evaluation.
+    pool: std::sync::Mutex<Vec<(wgpu::BufferUsages, wgpu::Buffer)>>,
+}
+
+/// Buffers, and bytes, kept in the pool at most (beyond that, returned buffers are freed).
+const POOL_BUFFERS: usize = 32;
+const POOL_BYTES: u64 = 512 << 20;
+
+/// A buffer taken from the device's pool, with the size in use (bound exactly); it goes back
+/// to the pool when dropped.
+pub struct Slot<'a> {
+    dev: &'a GpuDevice,
+    usage: wgpu::BufferUsages,
+    buffer: Option<wgpu::Buffer>,
+    pub size: u64,
+}
+
+impl Slot<'_> {
+    pub fn buffer(&self) -> &wgpu::Buffer {
+        self.buffer.as_ref().expect("a live slot has its buffer")
+    }
+}
+
+impl Drop for Slot<'_> {
+    fn drop(&mut self) {
+        if let (Some(b), Ok(mut pool)) = (self.buffer.take(), self.dev.pool.lock()) {
+            let held: u64 = pool.iter().map(|(_, b)| b.size()).sum();
+            if pool.len() < POOL_BUFFERS && held + b.size() <= POOL_BYTES {
+                pool.push((self.usage, b));
+            }
+        }
+    }
 }
 
 impl GpuDevice {
@@ -200,7 +233,50 @@ impl GpuDevice {
             precision,
             limits,
             lost,
+            pool: std::sync::Mutex::new(Vec::new()),
         })
+    }
+
+    /// A buffer with `usage` of at least `size` bytes: the smallest fitting one from the pool,
+    /// else a new one (capacity rounded up to a power of two, at least 256 bytes, at most the
+    /// device's largest buffer).
+    fn take(&self, usage: wgpu::BufferUsages, size: u64) -> Slot<'_> {
+        let size = size.max(16).div_ceil(16) * 16;
+        let found = self.pool.lock().ok().and_then(|mut pool| {
+            let best = pool
+                .iter()
+                .enumerate()
+                .filter(|(_, (u, b))| *u == usage && b.size() >= size)
+                .min_by_key(|(_, (_, b))| b.size())
+                .map(|(k, _)| k)?;
+            Some(pool.swap_remove(best).1)
+        });
+        let buffer = found.unwrap_or_else(|| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("swimnet"),
+                size: size
+                    .next_power_of_two()
+                    .max(256)
+                    .min(self.limits.max_buffer_size.max(size)),
+                usage,
+                mapped_at_creation: false,
+            })
+        });
+        Slot {
+            dev: self,
+            usage,
+            buffer: Some(buffer),
+            size,
+        }
+    }
+
+    /// A buffer holding `bytes` (padded with zeros to a multiple of 16).
+    fn filled(&self, usage: wgpu::BufferUsages, bytes: &[u8]) -> Slot<'_> {
+        let slot = self.take(usage | wgpu::BufferUsages::COPY_DST, bytes.len() as u64);
+        let mut padded = bytes.to_vec();
+        padded.resize(slot.size as usize, 0);
+        self.queue.write_buffer(slot.buffer(), 0, &padded);
+        slot
     }
 
     pub fn is_lost(&self) -> bool {
@@ -233,53 +309,34 @@ impl GpuDevice {
             })
     }
 
-    pub fn storage(&self, label: &str, bytes: &[u8]) -> wgpu::Buffer {
-        use wgpu::util::DeviceExt;
-        // wgpu refuses empty bindings: keep at least 16 bytes.
-        let mut padded;
-        let contents = if bytes.len() < 16 {
-            padded = bytes.to_vec();
-            padded.resize(16, 0);
-            &padded[..]
-        } else {
-            bytes
-        };
-        self.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            })
+    /// A read-only storage buffer holding `bytes` (from the pool).
+    pub fn storage(&self, bytes: &[u8]) -> Slot<'_> {
+        self.filled(
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            bytes,
+        )
     }
 
-    pub fn uniform(&self, bytes: &[u8]) -> wgpu::Buffer {
-        use wgpu::util::DeviceExt;
-        let mut b = bytes.to_vec();
-        b.resize(b.len().div_ceil(16) * 16, 0);
-        self.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("params"),
-                contents: &b,
-                usage: wgpu::BufferUsages::UNIFORM,
-            })
+    /// A uniform buffer holding `bytes` (from the pool).
+    pub fn uniform(&self, bytes: &[u8]) -> Slot<'_> {
+        self.filled(wgpu::BufferUsages::UNIFORM, bytes)
     }
 
-    pub fn output(&self, size: u64) -> wgpu::Buffer {
-        self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("output"),
-            size: size.max(16),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        })
+    /// An output storage buffer of `size` bytes (from the pool; the kernels write every value
+    /// that is read back).
+    pub fn output(&self, size: u64) -> Slot<'_> {
+        self.take(
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+            size,
+        )
     }
 
-    /// Bind `buffers` in order to group 0 of `pipeline`, dispatch, and read back `out`.
     pub fn run(
         &self,
         pipeline: &wgpu::ComputePipeline,
-        buffers: &[&wgpu::Buffer],
+        buffers: &[&Slot],
         workgroups: (u32, u32),
-        out: &wgpu::Buffer,
+        out: &Slot,
         out_size: u64,
     ) -> Result<Vec<u8>> {
         if self.is_lost() {
@@ -291,7 +348,11 @@ impl GpuDevice {
             .enumerate()
             .map(|(k, b)| wgpu::BindGroupEntry {
                 binding: k as u32,
-                resource: b.as_entire_binding(),
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: b.buffer(),
+                    offset: 0,
+                    size: std::num::NonZeroU64::new(b.size),
+                }),
             })
             .collect();
         let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -299,12 +360,12 @@ impl GpuDevice {
             layout: &layout,
             entries: &entries,
         });
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("staging"),
-            size: out_size.max(16),
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let read = out_size.max(16).div_ceil(16) * 16;
+        let staging_slot = self.take(
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            read,
+        );
+        let staging = staging_slot.buffer();
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -315,7 +376,7 @@ impl GpuDevice {
             pass.set_bind_group(0, &group, &[]);
             pass.dispatch_workgroups(workgroups.0, workgroups.1, 1);
         }
-        enc.copy_buffer_to_buffer(out, 0, &staging, 0, out_size.max(16));
+        enc.copy_buffer_to_buffer(out.buffer(), 0, staging, 0, read.min(out.size));
         self.queue.submit(Some(enc.finish()));
         let (tx, rx) = std::sync::mpsc::channel();
         staging.map_async(wgpu::MapMode::Read, .., move |r| {

@@ -50,7 +50,7 @@ impl PointSums {
                 .iter()
                 .flat_map(|x| [x.x, x.y, x.z, 0.0])
                 .collect();
-            let tbuf = dev.storage("targets", &p.bytes(&tv));
+            let tbuf = dev.storage(&p.bytes(&tv));
             let out_size = (4 * (t1 - t0) * p.size()) as u64;
             let obuf = dev.output(out_size);
             for s0 in (0..sources.len()).step_by(src_chunk) {
@@ -61,7 +61,7 @@ impl PointSums {
                         [y.x, y.y, y.z, 0.0, f.x, f.y, f.z, 0.0]
                     })
                     .collect();
-                let sbuf = dev.storage("sources", &p.bytes(&sv));
+                let sbuf = dev.storage(&p.bytes(&sv));
                 let ubuf = dev.uniform(&params(
                     p,
                     (t1 - t0) as u32,
