@@ -156,6 +156,38 @@ fn max_norm(v: &[DVec3]) -> f64 {
     v.iter().map(|x| x.length()).fold(0.0, f64::max)
 }
 
+/// max_i |a_i − b_i|.
+fn max_diff(a: &[DVec3], b: &[DVec3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (*x - *y).length())
+        .fold(0.0, f64::max)
+}
+
+/// The fast solution `f` equals the dense one `d` to `tol` (relative): rigid motion, every
+/// node velocity (of the largest), every anchor force (of the largest).
+fn assert_agree(f: &CoupledSolution, d: &CoupledSolution, tol: f64) {
+    assert!(
+        (f.velocity - d.velocity).length() <= tol * d.velocity.length(),
+        "{} vs {}",
+        f.velocity,
+        d.velocity
+    );
+    assert!((f.body_rate - d.body_rate).length() <= tol * d.body_rate.length());
+    assert!((f.motor_rate - d.motor_rate).abs() <= tol * d.motor_rate.abs());
+    let vmax = max_norm(&d.node_velocity);
+    let dv = max_diff(&f.node_velocity, &d.node_velocity);
+    assert!(
+        dv <= tol * vmax,
+        "node velocities differ by {dv:.3e} of {vmax:.3e}"
+    );
+    let df = max_diff(&f.anchor_force, &d.anchor_force);
+    assert!(
+        df <= tol * max_norm(&d.anchor_force),
+        "anchor forces differ by {df:.3e}"
+    );
+}
+
 #[test]
 fn fast_solve_equals_brute_force_mid_traverse() {
     let c = mid_traverse(25.0);
@@ -168,39 +200,11 @@ fn fast_solve_equals_brute_force_mid_traverse() {
     let (d, residual) = sys
         .solve_dense(&CpuEvaluator::default(), &instant(&c))
         .unwrap();
-    let tol = 1e-9;
     eprintln!(
         "coupling iterations {}, dense anchor residual {residual:.3e}",
         f.iterations
     );
-    assert!(
-        (f.velocity - d.velocity).length() <= tol * d.velocity.length(),
-        "{} vs {}",
-        f.velocity,
-        d.velocity
-    );
-    assert!((f.body_rate - d.body_rate).length() <= tol * d.body_rate.length());
-    assert!((f.motor_rate - d.motor_rate).abs() <= tol * d.motor_rate.abs());
-    let vmax = max_norm(&d.node_velocity);
-    let dv: Vec<DVec3> = f
-        .node_velocity
-        .iter()
-        .zip(&d.node_velocity)
-        .map(|(a, b)| *a - *b)
-        .collect();
-    assert!(
-        max_norm(&dv) <= tol * vmax,
-        "node velocities differ by {:.3e} of {vmax:.3e}",
-        max_norm(&dv)
-    );
-    let famax = max_norm(&d.anchor_force);
-    let df: Vec<DVec3> = f
-        .anchor_force
-        .iter()
-        .zip(&d.anchor_force)
-        .map(|(a, b)| *a - *b)
-        .collect();
-    assert!(max_norm(&df) <= tol * famax);
+    assert_agree(&f, &d, 1e-9);
     assert!(residual <= 1e-9 * d.velocity.length());
 }
 
@@ -244,26 +248,8 @@ fn reduced_basis_corrections_equal_brute_force() {
     let stats = sys.stats;
     eprintln!("rank {rank}, {stats:?}");
     assert!(stats.reduced > stats.exact, "{stats:?}");
-    let tol = 1e-9;
-    for (f, d) in [(&f, &d), (&m, &dm)] {
-        assert!((f.velocity - d.velocity).length() <= tol * d.velocity.length());
-        assert!((f.body_rate - d.body_rate).length() <= tol * d.body_rate.length());
-        assert!((f.motor_rate - d.motor_rate).abs() <= tol * d.motor_rate.abs());
-        let dv: Vec<DVec3> = f
-            .node_velocity
-            .iter()
-            .zip(&d.node_velocity)
-            .map(|(a, b)| *a - *b)
-            .collect();
-        assert!(max_norm(&dv) <= tol * max_norm(&d.node_velocity));
-        let df: Vec<DVec3> = f
-            .anchor_force
-            .iter()
-            .zip(&d.anchor_force)
-            .map(|(a, b)| *a - *b)
-            .collect();
-        assert!(max_norm(&df) <= tol * max_norm(&d.anchor_force));
-    }
+    assert_agree(&f, &d, 1e-9);
+    assert_agree(&m, &dm, 1e-9);
 }
 
 #[test]
