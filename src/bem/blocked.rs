@@ -6,11 +6,12 @@
 //! two parts of the surface that are apart has a rank that falls with the distance (the
 //! swimmer is slender, so clusters are slabs across its axis). Blocks whose column-pivoted
 //! QR falls below `tolerance` × (the largest pivot of the whole matrix) early enough are
-//! kept as U W (U: m × k orthonormal, W = R₁..ₖ Pᵀ), the others densely. The product with a
-//! vector then reads about half the memory of the dense matrix; it is memory-bound, so it
-//! takes about half the time. The truncation error of each block is below √n times its
-//! first dropped pivot, so the product's error is ~10⁻¹³ of ‖A⁻¹‖‖x‖ at the default
-//! tolerance, far below the coupling's tolerance and the brute-force comparison's 10⁻⁹.
+//! kept as U W (U: m × k orthonormal, W = R₁..ₖ Pᵀ), the others densely. At the default
+//! resolution that stores 0.56 of the dense matrix, and the product with a vector (memory-
+//! bound) takes 3.5 ms against 7.3 ms dense (criterion, `benches/assembly.rs`). A block's
+//! truncation error is typically a small multiple of its first dropped pivot, so the
+//! product's error is ~10⁻¹³ of ‖A⁻¹‖‖x‖ at the default tolerance (unit test below), far
+//! below the coupling's tolerance and the brute-force comparison's 10⁻⁹.
 
 use faer::linalg::matmul::matmul;
 use faer::prelude::*;

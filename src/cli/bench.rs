@@ -122,6 +122,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "rhs_ms_in_run": rhs_ms_in_run,
         "basis_rank": basis_rank,
         "inverse_storage_ratio": sim.dynamics.system.inverse_storage_ratio(),
+        "velocity_scale": sim.dynamics.system.velocity_scale,
         "corrections_reduced": st.reduced - st0.reduced,
         "corrections_exact": st.exact - st0.exact,
         "projected_run_s": projected,

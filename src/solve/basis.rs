@@ -12,11 +12,11 @@
 //! (R = A⁻¹ [Q; 0], one product with the inverse).
 //!
 //! A sweep then projects δu on the basis: c = Qᵀ δu, and the discarded part has the norm
-//! |δu − Q c|. When that is within the allowance the caller gives (a fraction of the norm of
-//! the whole right-hand side), the correction is R c: about 30 MB read instead of the 228 MB
-//! of the inverse. Otherwise the caller applies
-//! the inverse exactly. So the basis only decides how fast a correction is, never how
-//! accurate: every discard is measured and bounded.
+//! |δu − Q c|. When that is within the allowance the caller gives (a fraction of the swimmer's
+//! own surface velocity), the correction is R c: about 30 MB read instead of the 127 MB of the
+//! blocked inverse. Otherwise the caller applies the inverse exactly. So the basis only
+//! decides how fast a correction is, never how accurate: every discard is measured and
+//! bounded.
 
 use faer::prelude::*;
 use glam::DVec3;

@@ -86,6 +86,25 @@ pub struct WarmStart {
     pub traction: Vec<DVec3>,
 }
 
+/// The norm over the nodes of the swimmer's rigid velocity in `sol` (swimmer frame).
+fn surface_velocity_norm(model: &SwimmerModel, sol: &crate::bem::swimmer::SwimmerSolution) -> f64 {
+    let e = model.axis.normalize();
+    model
+        .nodes()
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            let w = if i < model.n_body_nodes {
+                sol.body_rate
+            } else {
+                sol.body_rate - e * sol.motor_rate
+            };
+            (sol.velocity + w.cross(x - model.centre)).length_squared()
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
 /// The anchor half of a Gauss–Seidel sweep.
 struct AnchorSide<'a> {
     lu: &'a PartialPivLu<f64>,
@@ -146,6 +165,9 @@ pub struct CoupledSystem {
     pub anchors: Vec<usize>,
     anchor_lu: Option<PartialPivLu<f64>>,
     pub params: CoupledParams,
+    /// V: the norm over the swimmer's nodes of the free Newtonian swimmer's velocity
+    /// (U + ω × (x − X), ω = Ω_B on the body, Ω_B − Ω_F ê on the flagellum).
+    pub velocity_scale: f64,
     /// The reduced basis of the anchors' fields (see [`CoupledSystem::build_anchor_basis`]).
     pub basis: Option<AnchorBasis>,
     pub stats: CouplingStats,
@@ -184,12 +206,9 @@ pub struct CouplingStats {
 }
 
 /// A correction from the reduced basis may leave out a part of its right-hand side of norm
-/// up to DISCARD_FRACTION · tolerance · |b|, b the instant's whole swimmer right-hand side.
+/// up to DISCARD_FRACTION · tolerance · V, V the norm of the free Newtonian swimmer's surface
+/// velocity at its nodes (the scale of the boundary condition it perturbs).
 pub const DISCARD_FRACTION: f64 = 1e-2;
-
-fn norm(v: &[f64]) -> f64 {
-    v.iter().map(|x| x * x).sum::<f64>().sqrt()
-}
 
 impl CoupledSystem {
     /// Assemble and factor the swimmer block (swimmer frame) and the anchor block (lab frame,
@@ -204,6 +223,10 @@ impl CoupledSystem {
         params: CoupledParams,
     ) -> Self {
         let operator = SwimmerOperator::new(&model, eval);
+        let velocity_scale = operator
+            .solve(&model, None, DVec3::ZERO, motor_torque)
+            .map(|s| surface_velocity_norm(&model, &s))
+            .unwrap_or(0.0);
         let anchor_lu = (!anchors.is_empty()).then(|| {
             let na = 3 * anchors.len();
             let mut a = vec![0.0; na * na];
@@ -226,6 +249,7 @@ impl CoupledSystem {
             anchors,
             anchor_lu,
             params,
+            velocity_scale,
             basis: None,
             stats: CouplingStats::default(),
             scratch: Scratch::default(),
@@ -352,7 +376,7 @@ impl CoupledSystem {
         }
         let b = self.model.rhs(Some(&sc.u_bg), rep_sw, self.motor_torque);
         // A correction may leave out a part of its right-hand side this small (in norm).
-        let allowed = DISCARD_FRACTION * self.params.tolerance * norm(&b);
+        let allowed = DISCARD_FRACTION * self.params.tolerance * self.velocity_scale;
         let mut x = self.operator.apply(&b);
         self.stats.full += 1;
         sc.traction.resize(ns, DVec3::ZERO);
