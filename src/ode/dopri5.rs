@@ -51,6 +51,26 @@ const E: [f64; 7] = [
     -1.0 / 40.0,
 ];
 
+/// Dense output (Hairer, Nørsett & Wanner, Solving ODEs I, §II.6; the continuous extension of
+/// order 4 of dopri5): with θ = (t − t₀)/h,
+/// y(t) ≈ r₁ + θ (r₂ + (1 − θ)(r₃ + θ (r₄ + (1 − θ) r₅))).
+const D: [f64; 7] = [
+    -12715105075.0 / 11282082432.0,
+    0.0,
+    87487479700.0 / 32700410799.0,
+    -10690763975.0 / 1880347072.0,
+    701980252875.0 / 199316789632.0,
+    -1453857185.0 / 822651844.0,
+    69997945.0 / 29380423.0,
+];
+
+/// The continuous extension over the last accepted step [t₀, t₀ + h].
+struct Dense {
+    t0: f64,
+    h: f64,
+    r: [Vec<f64>; 5],
+}
+
 /// Tolerances and step limits.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -94,6 +114,7 @@ pub struct Dopri5 {
     k: [Vec<f64>; 7],
     tmp: Vec<f64>,
     y_new: Vec<f64>,
+    dense: Option<Dense>,
 }
 
 impl Dopri5 {
@@ -104,7 +125,56 @@ impl Dopri5 {
             k: std::array::from_fn(|_| vec![0.0; dim]),
             tmp: vec![0.0; dim],
             y_new: vec![0.0; dim],
+            dense: None,
         }
+    }
+
+    /// Keep the continuous extension of the step of size h from (t, y) just taken (y_new and
+    /// the stages are those of the step).
+    fn keep_dense(&mut self, t: f64, y: &[f64], h: f64) {
+        let n = y.len();
+        let d = self.dense.get_or_insert_with(|| Dense {
+            t0: 0.0,
+            h: 0.0,
+            r: std::array::from_fn(|_| vec![0.0; n]),
+        });
+        d.t0 = t;
+        d.h = h;
+        let [r1, r2, r3, r4, r5] = &mut d.r;
+        for i in 0..n {
+            let dy = self.y_new[i] - y[i];
+            let b = h * self.k[0][i] - dy;
+            r1[i] = y[i];
+            r2[i] = dy;
+            r3[i] = b;
+            r4[i] = dy - h * self.k[6][i] - b;
+            let mut acc = 0.0;
+            for j in 0..7 {
+                acc += D[j] * self.k[j][i];
+            }
+            r5[i] = h * acc;
+        }
+    }
+
+    /// y(t) from the continuous extension of the last accepted step, for t in that step
+    /// (within 1e-12 of its length); false, and `out` untouched, otherwise.
+    pub fn interpolate(&self, t: f64, out: &mut [f64]) -> bool {
+        let Some(d) = &self.dense else { return false };
+        let th = (t - d.t0) / d.h;
+        if !(-1e-12..=1.0 + 1e-12).contains(&th) || out.len() != d.r[0].len() {
+            return false;
+        }
+        let th1 = 1.0 - th;
+        let [r1, r2, r3, r4, r5] = &d.r;
+        for i in 0..out.len() {
+            out[i] = r1[i] + th * (r2[i] + th1 * (r3[i] + th * (r4[i] + th1 * r5[i])));
+        }
+        true
+    }
+
+    /// The interval [t₀, t₀ + h] of the last accepted step, if any.
+    pub fn last_step(&self) -> Option<(f64, f64)> {
+        self.dense.as_ref().map(|d| (d.t0, d.t0 + d.h))
     }
 
     /// Forget f(t, y): the next step evaluates it afresh (after a discontinuity).
@@ -174,6 +244,7 @@ impl Dopri5 {
     ) -> Result<f64> {
         self.ensure_fsal(rhs, *t, y)?;
         let err = self.trial(rhs, *t, y, h)?;
+        self.keep_dense(*t, y, h);
         y.copy_from_slice(&self.y_new);
         *t += h;
         self.keep_fsal();
@@ -223,6 +294,7 @@ impl Dopri5 {
                 (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
             };
             if err <= 1.0 {
+                self.keep_dense(*t, y, h);
                 y.copy_from_slice(&self.y_new);
                 *t = if clamped { t_max } else { *t + h };
                 self.keep_fsal();
@@ -339,6 +411,33 @@ mod tests {
             assert!(err < 100.0 * rtol, "rtol {rtol}: error {err}");
             assert!(ig.state.evaluations < 7 * ig.state.accepted + 7 * ig.state.rejected + 2);
         }
+    }
+
+    /// The continuous extension: exact at both ends of a step, and of order at least 4 inside
+    /// (local error O(h⁵) or better: halving h divides it by 32 or more), on y' = y cos t.
+    #[test]
+    fn dense_output_is_fourth_order() {
+        let err = |h: f64| {
+            let mut ig = Dopri5::new(1, OdeOptions::default());
+            let (mut t, mut y) = (0.3, vec![0.3f64.sin().exp()]);
+            let y0 = y[0];
+            ig.step_fixed(&mut ExpSin, &mut t, &mut y, h).unwrap();
+            let mut out = [0.0];
+            assert!(ig.interpolate(0.3, &mut out));
+            assert!((out[0] - y0).abs() <= 1e-15);
+            assert!(ig.interpolate(0.3 + h, &mut out));
+            assert!((out[0] - y[0]).abs() <= 1e-15);
+            assert!(!ig.interpolate(0.3 + 1.01 * h, &mut out));
+            let tm = 0.3 + 0.37 * h;
+            assert!(ig.interpolate(tm, &mut out));
+            (out[0] - tm.sin().exp()).abs()
+        };
+        let errs: Vec<f64> = [0.4, 0.2, 0.1].iter().map(|&h| err(h)).collect();
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!(order >= 4.6, "local order {order} from {errs:?}");
+        }
+        assert!(errs[0] < 1e-5, "{errs:?}");
     }
 
     #[test]

@@ -214,26 +214,38 @@ impl Simulation {
     /// One accepted step, not beyond `t_max`, then the checks of the state and dissolution.
     /// Returns the number of links destroyed in this step.
     pub fn step(&mut self, t_max: f64) -> Result<usize> {
+        self.advance(t_max)?;
+        Ok(self.dissolve())
+    }
+
+    /// One accepted step, not beyond `t_max`, with the check that no node is inside the body
+    /// before and after it.
+    pub fn advance(&mut self, t_max: f64) -> Result<()> {
         self.check_nodes()?;
         self.integrator
             .step(&mut self.dynamics, &mut self.t, &mut self.y, t_max)?;
-        self.check_nodes()?;
+        self.check_nodes()
+    }
+
+    /// Dissolution at the current state (when on): destroys the links that cross the
+    /// dissolution sphere, restarts the integrator if any did. Returns how many.
+    pub fn dissolve(&mut self) -> usize {
+        let Some(radius) = self.dissolution_radius else {
+            return 0;
+        };
         let x = centre(&self.y);
-        let mut destroyed = 0;
-        if let Some(radius) = self.dissolution_radius {
-            let n = self.dynamics.layout.nodes;
-            let pos = &mut self.dynamics.work.pos;
-            pos.resize(n, DVec3::ZERO);
-            for (k, p) in pos.iter_mut().enumerate() {
-                let o = Layout::POS + 3 * k;
-                *p = DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2]);
-            }
-            destroyed = self.dynamics.network.dissolve(pos, x, radius);
-            if destroyed > 0 {
-                self.integrator.restart();
-            }
+        let n = self.dynamics.layout.nodes;
+        let pos = &mut self.dynamics.work.pos;
+        pos.resize(n, DVec3::ZERO);
+        for (k, p) in pos.iter_mut().enumerate() {
+            let o = Layout::POS + 3 * k;
+            *p = DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2]);
         }
-        Ok(destroyed)
+        let destroyed = self.dynamics.network.dissolve(pos, x, radius);
+        if destroyed > 0 {
+            self.integrator.restart();
+        }
+        destroyed
     }
 
     /// Stop with a diagnosis when a free node is inside the body.
@@ -260,8 +272,13 @@ impl Simulation {
 
     /// Swimmer nodes in the lab frame (body first, then flagellum).
     pub fn swimmer_nodes_lab(&self) -> Vec<DVec3> {
-        let (_, rf) = orientations(&self.y);
-        let x = centre(&self.y);
+        self.swimmer_nodes_lab_at(&self.y)
+    }
+
+    /// Swimmer nodes in the lab frame for the state `y`.
+    pub fn swimmer_nodes_lab_at(&self, y: &[f64]) -> Vec<DVec3> {
+        let (_, rf) = orientations(y);
+        let x = centre(y);
         self.dynamics
             .system
             .model
@@ -271,11 +288,42 @@ impl Simulation {
             .collect()
     }
 
+    /// The state at time `t` inside the last accepted step, from the integrator's continuous
+    /// extension, with the latest solution made the one there (a right-hand side, counted in
+    /// the integrator's evaluations).
+    pub fn state_at(&mut self, t: f64) -> Result<Vec<f64>> {
+        let mut y = vec![0.0; self.y.len()];
+        if !self.integrator.interpolate(t, &mut y) {
+            return Err(Error::Solve(format!(
+                "no continuous extension of the last step covers t = {t:.6e} s"
+            )));
+        }
+        let mut dy = vec![0.0; y.len()];
+        self.dynamics.eval(t, &y, &mut dy)?;
+        self.integrator.state.evaluations += 1;
+        Ok(y)
+    }
+
+    /// The output row at time `t` inside the last accepted step ([`Simulation::state_at`]).
+    pub fn row_at(&mut self, t: f64) -> Result<Row> {
+        let y = self.state_at(t)?;
+        Ok(self.row_for(t, &y))
+    }
+
     /// The output row at the current time (the latest solution must be current).
     pub fn row(&mut self) -> Row {
-        let (q, _) = orientations(&self.y);
-        let x = centre(&self.y);
-        let lab = self.swimmer_nodes_lab();
+        let y = std::mem::take(&mut self.y);
+        let row = self.row_for(self.t, &y);
+        self.y = y;
+        row
+    }
+
+    /// The row for the state `y` at `t`, with the latest solution (which must be the one at
+    /// that state).
+    pub fn row_for(&mut self, t: f64, y: &[f64]) -> Row {
+        let (q, _) = orientations(y);
+        let x = centre(y);
+        let lab = self.swimmer_nodes_lab_at(y);
         let nb = self.dynamics.system.model.n_body_nodes;
         let r_s = self.dynamics.repulsion.body_radius;
         let aabb = |pts: &[DVec3]| {
@@ -289,17 +337,17 @@ impl Simulation {
         let pos: Vec<DVec3> = (0..n)
             .map(|k| {
                 let o = Layout::POS + 3 * k;
-                DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2])
+                DVec3::new(y[o], y[o + 1], y[o + 2])
             })
             .collect();
-        let rest = &self.y[d.layout.rest()..];
+        let rest = &y[d.layout.rest()..];
         let pe = d.network.potential_energy(&pos, rest);
         let max_stretch = d.network.max_relative_stretch(&pos);
         let inp = RowInput {
-            t: self.t,
+            t,
             x,
             q,
-            theta_f: self.y[7],
+            theta_f: y[7],
             sol: &d.last,
             pe,
             max_stretch,

@@ -19,7 +19,7 @@ use std::time::Instant;
 
 use super::checkpoint::Checkpoint;
 use super::dynamics::{orientations, Layout};
-use super::metrics::{NewtonianRef, HEADER};
+use super::metrics::{NewtonianRef, Row, HEADER};
 use super::Simulation;
 use crate::config::{Config, LoadedConfig};
 use crate::error::{Error, Result};
@@ -44,6 +44,8 @@ struct Driver {
     next_output: u64,
     next_vtk: u64,
     next_checkpoint: u64,
+    /// Fraction of t_end at the last plain progress line.
+    last_report: f64,
     timeseries: File,
     timeseries_bytes: u64,
     snapshots: Vec<(f64, String)>,
@@ -130,6 +132,7 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
         next_output: 0,
         next_vtk: 0,
         next_checkpoint: 1,
+        last_report: -1.0,
         timeseries,
         timeseries_bytes: header.len() as u64,
         snapshots: Vec::new(),
@@ -206,6 +209,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
         next_output: ck.next_output,
         next_vtk: ck.next_vtk,
         next_checkpoint: ck.next_checkpoint,
+        last_report: -1.0,
         timeseries,
         timeseries_bytes: ck.timeseries_bytes,
         snapshots: ck.snapshots,
@@ -269,62 +273,73 @@ fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> 
     }
 }
 
+/// Append a row to timeseries.csv (flushed by the caller) and show progress.
+fn write_row(sim: &Simulation, d: &mut Driver, opts: &RunOptions, row: &Row) -> Result<()> {
+    let line = format!("{}\n", row.csv());
+    io(
+        &d.dir.join("timeseries.csv"),
+        d.timeseries.write_all(line.as_bytes()),
+    )?;
+    d.timeseries_bytes += line.len() as u64;
+    d.next_output += 1;
+    if opts.progress {
+        let t_end = sim.cfg.config.run.t_end;
+        let frac = row.t / t_end;
+        if std::io::stderr().is_terminal() {
+            let wall = d.started.elapsed().as_secs_f64();
+            let eta = if frac > 0.0 {
+                wall * (1.0 - frac) / frac.max(1e-9)
+            } else {
+                0.0
+            };
+            eprint!(
+                "\r  t = {:.4}/{:.4} s  steps {}  speed {:.3} μm/s ({:.3}×)  destroyed {}  ETA {:.0} s   ",
+                row.t,
+                t_end,
+                sim.integrator.state.accepted,
+                row.speed_avg,
+                row.speed_norm,
+                row.links_destroyed,
+                eta
+            );
+        } else if frac - d.last_report >= 0.1 || frac >= 1.0 {
+            d.last_report = frac;
+            eprintln!(
+                "swimnet: t = {:.4}/{:.4} s, steps {}, speed {:.3} μm/s ({:.3}×), links destroyed {}",
+                row.t, t_end, sim.integrator.state.accepted, row.speed_avg, row.speed_norm, row.links_destroyed
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The time loop. Steps are not shortened to land on output times: the rows and snapshots due
+/// inside an accepted step are made at their own times from the integrator's continuous
+/// extension (order 4), each with a right-hand side there (for the velocities, forces and
+/// tractions they show). Dissolution and checkpoints act at the ends of steps.
 fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> {
     let rc = sim.cfg.config.run.clone();
-    let dt = rc.output_interval;
+    let (dt, vi) = (rc.output_interval, rc.vtk_interval);
     let t_end = rc.t_end;
-    let tty = std::io::stderr().is_terminal();
-    let mut last_report = -1.0;
+    let due = |k: u64, interval: f64, t: f64| {
+        interval > 0.0 && (k as f64) * interval <= t * (1.0 + 1e-12) + 1e-15
+    };
+    // Rows and a snapshot due at the current state (t = 0 of a new run; none after a resume).
+    let mut wrote = false;
+    while due(d.next_output, dt, sim.t) {
+        let row = sim.row();
+        write_row(sim, d, opts, &row)?;
+        wrote = true;
+    }
+    if wrote {
+        io(&d.dir.join("timeseries.csv"), d.timeseries.flush())?;
+    }
+    if due(d.next_vtk, vi, sim.t) {
+        let (t, y) = (sim.t, sim.y.clone());
+        snapshot(sim, d, t, &y)?;
+        d.next_vtk = next_index(t, vi);
+    }
     loop {
-        // Rows due now (the latest solution is the one at the current state).
-        let mut wrote = false;
-        while (d.next_output as f64) * dt <= sim.t * (1.0 + 1e-12) + 1e-15 {
-            let row = sim.row();
-            let line = format!("{}\n", row.csv());
-            io(
-                &d.dir.join("timeseries.csv"),
-                d.timeseries.write_all(line.as_bytes()),
-            )?;
-            d.timeseries_bytes += line.len() as u64;
-            d.next_output += 1;
-            wrote = true;
-            if opts.progress {
-                let frac = sim.t / t_end;
-                if tty {
-                    let wall = d.started.elapsed().as_secs_f64();
-                    let eta = if frac > 0.0 {
-                        wall * (1.0 - frac) / frac.max(1e-9)
-                    } else {
-                        0.0
-                    };
-                    eprint!(
-                        "\r  t = {:.4}/{:.4} s  steps {}  speed {:.3} μm/s ({:.3}×)  destroyed {}  ETA {:.0} s   ",
-                        sim.t,
-                        t_end,
-                        sim.integrator.state.accepted,
-                        row.speed_avg,
-                        row.speed_norm,
-                        row.links_destroyed,
-                        eta
-                    );
-                } else if frac - last_report >= 0.1 || frac >= 1.0 {
-                    last_report = frac;
-                    eprintln!(
-                        "swimnet: t = {:.4}/{:.4} s, steps {}, speed {:.3} μm/s ({:.3}×), links destroyed {}",
-                        sim.t, t_end, sim.integrator.state.accepted, row.speed_avg, row.speed_norm, row.links_destroyed
-                    );
-                }
-            }
-        }
-        if wrote {
-            io(&d.dir.join("timeseries.csv"), d.timeseries.flush())?;
-        }
-        if rc.vtk_interval > 0.0
-            && (d.next_vtk as f64) * rc.vtk_interval <= sim.t * (1.0 + 1e-12) + 1e-15
-        {
-            snapshot(sim, d)?;
-            d.next_vtk = next_index(sim.t, rc.vtk_interval);
-        }
         let done = sim.t >= t_end;
         if rc.checkpoint_interval > 0.0
             && ((d.next_checkpoint as f64) * rc.checkpoint_interval <= sim.t * (1.0 + 1e-12)
@@ -336,8 +351,35 @@ fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Resul
         if done {
             return Ok(());
         }
-        let t_max = ((d.next_output as f64) * dt).min(t_end);
-        let destroyed = sim.step(t_max)?;
+        sim.advance(t_end)?;
+        // The rows and snapshots inside the step, in time order.
+        let mut wrote = false;
+        loop {
+            let row_t =
+                due(d.next_output, dt, sim.t).then(|| (d.next_output as f64 * dt).min(sim.t));
+            let vtk_t = due(d.next_vtk, vi, sim.t).then(|| (d.next_vtk as f64 * vi).min(sim.t));
+            let t = match (row_t, vtk_t) {
+                (None, None) => break,
+                (Some(a), Some(b)) => a.min(b),
+                (Some(a), None) | (None, Some(a)) => a,
+            };
+            let y = sim.state_at(t)?;
+            let same =
+                |u: Option<f64>| u.is_some_and(|u| (u - t).abs() <= 1e-12 * t.abs().max(1.0));
+            if same(row_t) {
+                let row = sim.row_for(t, &y);
+                write_row(sim, d, opts, &row)?;
+                wrote = true;
+            }
+            if same(vtk_t) {
+                snapshot(sim, d, t, &y)?;
+                d.next_vtk = next_index(t, vi);
+            }
+        }
+        if wrote {
+            io(&d.dir.join("timeseries.csv"), d.timeseries.flush())?;
+        }
+        let destroyed = sim.dissolve();
         if destroyed > 0 {
             d.log(&format!(
                 "t = {:.6e} s: {destroyed} links dissolved ({} in all)",
@@ -397,12 +439,14 @@ fn checkpoint(sim: &Simulation, d: &mut Driver) -> Result<()> {
     Ok(())
 }
 
-fn snapshot(sim: &Simulation, d: &mut Driver) -> Result<()> {
+/// VTK files of swimmer and network for the state `y` at `t` (the latest solution must be
+/// the one at that state: it gives the tractions).
+fn snapshot(sim: &Simulation, d: &mut Driver, t: f64, y: &[f64]) -> Result<()> {
     let k = d.snapshots.len();
-    let (_, rf) = orientations(&sim.y);
+    let (_, rf) = orientations(y);
     let model = &sim.dynamics.system.model;
     let mesh = crate::mesh::Mesh {
-        nodes: sim.swimmer_nodes_lab(),
+        nodes: sim.swimmer_nodes_lab_at(y),
         elements: model.surface.mesh.elements.clone(),
     };
     let traction: Vec<DVec3> = sim.dynamics.last.traction.iter().map(|&f| rf * f).collect();
@@ -424,12 +468,12 @@ fn snapshot(sim: &Simulation, d: &mut Driver) -> Result<()> {
     let pos: Vec<DVec3> = (0..n)
         .map(|i| {
             let o = Layout::POS + 3 * i;
-            DVec3::new(sim.y[o], sim.y[o + 1], sim.y[o + 2])
+            DVec3::new(y[o], y[o + 1], y[o + 2])
         })
         .collect();
-    let rest = sim.y[sim.dynamics.layout.rest()..].to_vec();
+    let rest = y[sim.dynamics.layout.rest()..].to_vec();
     crate::network::vtk::grid(net, &pos, &rest).write_vtu(&d.dir.join(&nw))?;
-    d.snapshots.push((sim.t, format!("{k:05}")));
+    d.snapshots.push((t, format!("{k:05}")));
     for (name, prefix) in [("swimmer.pvd", "swimmer"), ("network.pvd", "network")] {
         let mut s = String::from("<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n");
         for (t, id) in &d.snapshots {
