@@ -66,7 +66,7 @@ impl AnchorReach {
     }
 
     /// The sample points in the swimmer frame, whose axis is `axis` (unit) through the origin:
-    /// rings of [`ANGLES`] at axial offsets spaced by [`STEP`] times their distance from the
+    /// rings of `ANGLES` at axial offsets spaced by `STEP` times their distance from the
     /// origin (the farther, the smoother the field and the sparser the rings), over `axial`
     /// widened by the radius at both ends.
     pub fn samples(&self, axis: DVec3) -> Vec<DVec3> {

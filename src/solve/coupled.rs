@@ -2,11 +2,15 @@
 //! the rigid motion (U, Ω_B, Ω_F), given the configuration and the known node forces
 //! g + f_R; then the velocity of every network node.
 //!
-//! Fast path: the swimmer block with its constraint rows is factored once in the swimmer
-//! frame ([`SwimmerOperator`]); the anchor–anchor block (anchors never move) is factored once
-//! in the lab frame; the weak swimmer–anchor coupling is resolved by block Gauss–Seidel,
-//! warm-started from the previous instant's anchor forces, until the relative change of f_A
-//! falls below `tolerance`. All N×M sums run in the swimmer frame through the [`Evaluator`].
+//! Fast path: the swimmer block with its constraint rows is inverted once in the swimmer frame
+//! ([`SwimmerOperator`], the inverse stored blocked with low-rank far blocks); the anchor–anchor
+//! block (anchors never move) is LU-factored once in the lab frame. The weak swimmer–anchor
+//! coupling is resolved by block Gauss–Seidel: f_A predicted from the previous instant's
+//! tractions, one full swimmer solve, then anchor updates and corrections of the tractions for
+//! the change of f_A — from the reduced basis of the anchors' fields ([`AnchorBasis`]) when it
+//! holds the change to a measured discard, else with the whole inverse — until the relative
+//! error of f_A (the change, or the error estimated from the observed convergence) falls below
+//! `tolerance`. All N×M sums run in the swimmer frame through the [`Evaluator`].
 //!
 //! Brute force ([`CoupledSystem::solve_dense`]): assemble the whole
 //! (3N_S + 3N_A + 7)² system in the lab frame from scratch and solve it with LU. Kept for
