@@ -24,29 +24,15 @@ pub struct PointSoa {
 
 impl PointSoa {
     pub fn new(points: &[DVec3], forces: &[DVec3]) -> Self {
-        let mut s = PointSoa::default();
-        s.set(points, forces);
-        s
-    }
-
-    /// Refill (buffers are reused).
-    pub fn set(&mut self, points: &[DVec3], forces: &[DVec3]) {
         assert_eq!(points.len(), forces.len(), "one force per point");
-        self.set_points(points);
-        self.set_forces(forces);
-    }
-
-    pub fn set_points(&mut self, points: &[DVec3]) {
-        for (v, c) in [(&mut self.x, 0), (&mut self.y, 1), (&mut self.z, 2)] {
-            v.clear();
-            v.extend(points.iter().map(|p| p[c]));
-        }
-    }
-
-    pub fn set_forces(&mut self, forces: &[DVec3]) {
-        for (v, c) in [(&mut self.fx, 0), (&mut self.fy, 1), (&mut self.fz, 2)] {
-            v.clear();
-            v.extend(forces.iter().map(|p| p[c]));
+        let col = |v: &[DVec3], c: usize| v.iter().map(|p| p[c]).collect::<Vec<f64>>();
+        PointSoa {
+            x: col(points, 0),
+            y: col(points, 1),
+            z: col(points, 2),
+            fx: col(forces, 0),
+            fy: col(forces, 1),
+            fz: col(forces, 2),
         }
     }
 

@@ -172,11 +172,6 @@ impl Dopri5 {
         true
     }
 
-    /// The interval [t₀, t₀ + h] of the last accepted step, if any.
-    pub fn last_step(&self) -> Option<(f64, f64)> {
-        self.dense.as_ref().map(|d| (d.t0, d.t0 + d.h))
-    }
-
     /// Forget f(t, y): the next step evaluates it afresh (after a discontinuity).
     pub fn restart(&mut self) {
         self.state.fsal = None;

@@ -270,12 +270,7 @@ impl Simulation {
         Ok(())
     }
 
-    /// Swimmer nodes in the lab frame (body first, then flagellum).
-    pub fn swimmer_nodes_lab(&self) -> Vec<DVec3> {
-        self.swimmer_nodes_lab_at(&self.y)
-    }
-
-    /// Swimmer nodes in the lab frame for the state `y`.
+    /// Swimmer nodes in the lab frame for the state `y` (body first, then flagellum).
     pub fn swimmer_nodes_lab_at(&self, y: &[f64]) -> Vec<DVec3> {
         let (_, rf) = orientations(y);
         let x = centre(y);
@@ -302,12 +297,6 @@ impl Simulation {
         self.dynamics.eval(t, &y, &mut dy)?;
         self.integrator.state.evaluations += 1;
         Ok(y)
-    }
-
-    /// The output row at time `t` inside the last accepted step ([`Simulation::state_at`]).
-    pub fn row_at(&mut self, t: f64) -> Result<Row> {
-        let y = self.state_at(t)?;
-        Ok(self.row_for(t, &y))
     }
 
     /// The output row at the current time (the latest solution must be current).
