@@ -18,7 +18,39 @@ pub struct Config {
     pub mesh: MeshConfig,
     pub quadrature: QuadParams,
     pub network: NetworkConfig,
+    pub start: StartConfig,
     pub run: RunConfig,
+}
+
+/// Where the swimmer starts (SPEC §4): the body centre and the direction of its axis (the
+/// way it swims, body first), in the lab frame. The default is the paper's: at the origin,
+/// along +x, the axis through the middle of a pore.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StartConfig {
+    /// X at t = 0, μm (an offset across the axis moves the swimmer off the pore's centre).
+    pub position: [f64; 3],
+    /// ê at t = 0 (any length but zero; normalized).
+    pub direction: [f64; 3],
+}
+
+impl Default for StartConfig {
+    fn default() -> Self {
+        StartConfig {
+            position: [0.0; 3],
+            direction: [1.0, 0.0, 0.0],
+        }
+    }
+}
+
+impl StartConfig {
+    /// The body orientation at t = 0: the shortest rotation taking +x to the direction.
+    pub fn orientation(&self) -> glam::DQuat {
+        glam::DQuat::from_rotation_arc(
+            glam::DVec3::X,
+            glam::DVec3::from_array(self.direction).normalize(),
+        )
+    }
 }
 
 /// The time evolution and its outputs.
@@ -175,6 +207,29 @@ pub struct NetworkConfig {
     pub dissolution: bool,
     /// δ_r.
     pub dissolution_distance: f64,
+    /// How deep a node may go into the body (SPEC §5: a soft contact).
+    pub contact: ContactConfig,
+}
+
+/// Limits on the penetration of free nodes into the body, in units of the repulsion's decay
+/// length δ (docs/model.md, "Contact", says how the defaults were chosen from measurement).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ContactConfig {
+    /// A step that ends with a node deeper than this (and deeper than it started) is rejected
+    /// and retried with half the step, as a step that fails its error test.
+    pub retry_depth: f64,
+    /// A node deeper than this at the end of an accepted step stops the run with a diagnosis.
+    pub stop_depth: f64,
+}
+
+impl Default for ContactConfig {
+    fn default() -> Self {
+        ContactConfig {
+            retry_depth: 1.0,
+            stop_depth: 10.0,
+        }
+    }
 }
 
 impl Default for NetworkConfig {
@@ -195,6 +250,7 @@ impl Default for NetworkConfig {
             repulsion_decay: None,
             dissolution: false,
             dissolution_distance: 0.2,
+            contact: ContactConfig::default(),
         }
     }
 }
@@ -438,6 +494,38 @@ impl Config {
             n.dissolution_distance,
             "fraction of R_S",
         )?;
+        let st = &self.start;
+        if st.position.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "start.position = {:?}: expected three finite coordinates in μm",
+                    st.position
+                ),
+            });
+        }
+        let dir = glam::DVec3::from_array(st.direction);
+        if !dir.is_finite() || dir.length() == 0.0 {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "start.direction = {:?}: expected a finite, non-zero vector (the swimmer's axis)",
+                    st.direction
+                ),
+            });
+        }
+        positive(
+            f,
+            "network.contact.retry_depth",
+            n.contact.retry_depth,
+            "depth in units of the repulsion decay length δ",
+        )?;
+        positive(
+            f,
+            "network.contact.stop_depth",
+            n.contact.stop_depth,
+            "depth in units of the repulsion decay length δ",
+        )?;
         let r = &self.run;
         positive(f, "run.t_end", r.t_end, "time in s")?;
         positive(f, "run.output_interval", r.output_interval, "time in s")?;
@@ -476,6 +564,15 @@ impl Config {
         positive(f, "run.ode.atol", r.ode.atol, "absolute tolerance")?;
         non_negative(f, "run.ode.h_max", r.ode.h_max, "time step in s")?;
         positive(f, "run.ode.h_min", r.ode.h_min, "time step in s")?;
+        let ss = r.ode.stability_safety;
+        if !(0.0..=1.0).contains(&ss) {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "run.ode.stability_safety = {ss}: expected a fraction in [0, 1] (0 turns the stability cap off)"
+                ),
+            });
+        }
         positive(
             f,
             "run.coupling.tolerance",

@@ -1,8 +1,19 @@
 //! Dormand & Prince, J. Comput. Appl. Math. 6 (1980) 19: the explicit Runge–Kutta pair of
 //! orders 5 and 4 with seven stages, the last of which is the first of the next step (FSAL).
-//! Step-size control as in Hairer, Nørsett & Wanner, Solving ODEs I, §II.4: error measured
-//! in the RMS norm with weights atol + rtol·max(|y|, |y_new|), h_new = h·min(5, max(0.2,
-//! 0.9·err^(−1/5))), and no growth right after a rejection.
+//! Step-size control as in Hairer, Nørsett & Wanner, Solving ODEs I, §II.4 and their DOPRI5
+//! code: error measured in the RMS norm with weights atol + rtol·max(|y|, |y_new|); after an
+//! accepted step the proportional–integral controller of Gustafsson (h_new = h·0.9·err^(−α)·
+//! err_prev^β, α = 0.2 − 0.75β, β = 0.04, the factor kept in [0.2, 5]); after a rejection
+//! h·max(0.2, 0.9·err^(−1/5)) and no growth on the next step.
+//!
+//! **Stability cap** (measured, see docs/model.md): where the body pushes network nodes, the
+//! repulsion makes the problem locally stiff (an eigenvalue ≈ −m_eff·f_R/δ, about −10⁴ s⁻¹ in
+//! the paper's E = 25 lattice) and the step is limited by the method's stability, not its
+//! accuracy. Each step estimates the spectral radius along the step as
+//! ρ = |k₇ − k₆| / |y₇ − y₆| (the last two stages, as Hairer's stiffness detection does) and the
+//! next step is not proposed beyond `stability_safety` · 3.3/ρ (3.3: where dopri5's stability
+//! region crosses the negative real axis), which replaces a cycle of too-long steps and
+//! rejections by steps that are accepted.
 
 use serde::{Deserialize, Serialize};
 
@@ -64,6 +75,14 @@ const D: [f64; 7] = [
     69997945.0 / 29380423.0,
 ];
 
+/// The PI controller's exponents (Hairer's DOPRI5: β = 0.04, α = 0.2 − 0.75β).
+const BETA: f64 = 0.04;
+const ALPHA: f64 = 0.2 - 0.75 * BETA;
+/// Where dopri5's stability region meets the negative real axis (h·λ ≈ −3.3).
+const STABILITY_BOUNDARY: f64 = 3.3;
+/// Consecutive halvings of a step for an inadmissible end state before it is taken anyway.
+pub const MAX_INADMISSIBLE_TRIES: u32 = 8;
+
 /// The continuous extension over the last accepted step [t₀, t₀ + h].
 struct Dense {
     t0: f64,
@@ -81,6 +100,9 @@ pub struct OdeOptions {
     pub h_max: f64,
     /// Smallest step before the run is declared failed, s.
     pub h_min: f64,
+    /// The next step is kept below this fraction of the stability limit 3.3/ρ (ρ the spectral
+    /// radius estimated from the last two stages); 0 turns the cap off.
+    pub stability_safety: f64,
 }
 
 impl Default for OdeOptions {
@@ -90,6 +112,7 @@ impl Default for OdeOptions {
             atol: 1e-8,
             h_max: 0.0,
             h_min: 1e-12,
+            stability_safety: 0.8,
         }
     }
 }
@@ -102,10 +125,18 @@ pub struct Dopri5State {
     /// f(t, y) at the current point, when known (FSAL).
     pub fsal: Option<Vec<f64>>,
     pub accepted: u64,
+    /// Steps rejected, for any reason (the error test or the right-hand side's own check).
     pub rejected: u64,
+    /// Of those, the steps rejected by the right-hand side's check of the new state
+    /// ([`Rhs::admissible`]: a node too deep in the body).
+    pub rejected_inadmissible: u64,
     pub evaluations: u64,
     /// The previous step was rejected (no growth then).
     pub last_rejected: bool,
+    /// The error norm of the last accepted step (the PI controller's memory; 0: none yet).
+    pub err_prev: f64,
+    /// The step that stability allows, 3.3·safety/ρ, from the last step (∞: no estimate).
+    pub h_stable: f64,
 }
 
 pub struct Dopri5 {
@@ -113,6 +144,8 @@ pub struct Dopri5 {
     pub state: Dopri5State,
     k: [Vec<f64>; 7],
     tmp: Vec<f64>,
+    /// The state of the sixth stage (for the spectral-radius estimate).
+    y_six: Vec<f64>,
     y_new: Vec<f64>,
     dense: Option<Dense>,
 }
@@ -124,6 +157,7 @@ impl Dopri5 {
             state: Dopri5State::default(),
             k: std::array::from_fn(|_| vec![0.0; dim]),
             tmp: vec![0.0; dim],
+            y_six: vec![0.0; dim],
             y_new: vec![0.0; dim],
             dense: None,
         }
@@ -212,6 +246,9 @@ impl Dopri5 {
             let (_, after) = self.k.split_at_mut(s);
             rhs.eval(t + C[s] * h, &self.tmp, &mut after[0])?;
             self.state.evaluations += 1;
+            if s == 5 {
+                self.y_six.copy_from_slice(&self.tmp);
+            }
         }
         // Stage 7 was evaluated at y_new = tmp (row 7 of A is the fifth-order solution).
         self.y_new.copy_from_slice(&self.tmp);
@@ -227,6 +264,21 @@ impl Dopri5 {
             sum += r * r;
         }
         Ok((sum / n.max(1) as f64).sqrt())
+    }
+
+    /// ρ ≈ |k₇ − k₆| / |y₇ − y₆|, the spectral radius of the Jacobian along the last trial step
+    /// (y₆, y₇ the states of its last two stages); ∞ when they coincide.
+    fn spectral_radius(&self) -> f64 {
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in 0..self.y_new.len() {
+            num += (self.k[6][i] - self.k[5][i]).powi(2);
+            den += (self.y_new[i] - self.y_six[i]).powi(2);
+        }
+        if den > 0.0 {
+            (num / den).sqrt()
+        } else {
+            0.0
+        }
     }
 
     /// A step of fixed size h (no error control): for order tests.
@@ -259,6 +311,7 @@ impl Dopri5 {
         if self.state.h <= 0.0 {
             self.state.h = self.initial_step(y);
         }
+        let mut inadmissible_tries = 0;
         loop {
             let mut h = self.state.h;
             if self.options.h_max > 0.0 {
@@ -283,32 +336,60 @@ impl Dopri5 {
                 self.state.last_rejected = true;
                 continue;
             }
-            let fac = if err == 0.0 {
-                5.0
-            } else {
-                (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
-            };
             if err <= 1.0 {
+                let t_new = if clamped { t_max } else { *t + h };
+                if inadmissible_tries < MAX_INADMISSIBLE_TRIES
+                    && !rhs.admissible(t_new, &self.y_new, y)?
+                {
+                    // The state is inadmissible (a node too deep in the body): half the step.
+                    // After MAX_INADMISSIBLE_TRIES halvings the step is taken as it is, and the
+                    // caller judges the state it ends in.
+                    inadmissible_tries += 1;
+                    self.state.h = 0.5 * h;
+                    self.state.rejected += 1;
+                    self.state.rejected_inadmissible += 1;
+                    self.state.last_rejected = true;
+                    continue;
+                }
+                let rho = self.spectral_radius();
                 self.keep_dense(*t, y, h);
                 y.copy_from_slice(&self.y_new);
-                *t = if clamped { t_max } else { *t + h };
+                *t = t_new;
                 self.keep_fsal();
                 self.state.accepted += 1;
-                let fac = if self.state.last_rejected {
-                    fac.min(1.0)
+                // Proportional–integral control (Gustafsson; Hairer's DOPRI5).
+                let e = err.max(1e-4);
+                let prev = if self.state.err_prev > 0.0 {
+                    self.state.err_prev
                 } else {
-                    fac
+                    e
                 };
+                let mut fac = (0.9 * e.powf(-ALPHA) * prev.powf(BETA)).clamp(0.2, 5.0);
+                if self.state.last_rejected {
+                    fac = fac.min(1.0);
+                }
+                self.state.err_prev = e;
                 // A step shortened only to land on t_max does not shrink the next one.
-                let h_next = h * fac;
-                self.state.h = if clamped {
-                    self.state.h.max(h_next)
+                let mut h_next = h * fac;
+                if clamped {
+                    h_next = h_next.max(self.state.h);
+                }
+                let safety = self.options.stability_safety;
+                self.state.h_stable = if safety > 0.0 && rho > 0.0 {
+                    safety * STABILITY_BOUNDARY / rho
                 } else {
-                    h_next
+                    f64::INFINITY
                 };
+                // The stability cap: never below a fifth of the step just taken, so that a
+                // poor estimate cannot collapse the step.
+                if h_next > self.state.h_stable {
+                    h_next = self.state.h_stable.max(0.2 * h);
+                }
+                self.state.h = h_next;
                 self.state.last_rejected = false;
                 return Ok(());
             }
+            let fac = (0.9 * err.powf(-0.2)).clamp(0.2, 1.0);
             self.state.h = h * fac;
             self.state.rejected += 1;
             self.state.last_rejected = true;
@@ -392,8 +473,8 @@ mod tests {
                 OdeOptions {
                     rtol,
                     atol: rtol,
-                    h_max: 0.0,
                     h_min: 1e-14,
+                    ..OdeOptions::default()
                 },
             );
             let (mut t, mut y) = (0.0, vec![1.0, 0.0]);
@@ -441,8 +522,8 @@ mod tests {
         let opts = OdeOptions {
             rtol: 1e-8,
             atol: 1e-8,
-            h_max: 0.0,
             h_min: 1e-14,
+            ..OdeOptions::default()
         };
         let run = |split: bool| {
             let mut ig = Dopri5::new(2, opts);

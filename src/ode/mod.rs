@@ -15,4 +15,11 @@ pub use dopri5::{Dopri5, Dopri5State, OdeOptions};
 /// A right-hand side dy/dt = f(t, y).
 pub trait Rhs {
     fn eval(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> crate::Result<()>;
+
+    /// A check of a trial step's end state `y_new` at `t_new` (the step started at `y_old`)
+    /// beyond the error test: `false` rejects the step, which is retried with half its size.
+    /// The default admits every state.
+    fn admissible(&mut self, _t_new: f64, _y_new: &[f64], _y_old: &[f64]) -> crate::Result<bool> {
+        Ok(true)
+    }
 }

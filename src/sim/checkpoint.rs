@@ -11,7 +11,7 @@ use crate::error::{Error, Result};
 use crate::ode::Dopri5State;
 
 const MAGIC: &[u8; 12] = b"SWIMNET-CKPT";
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {

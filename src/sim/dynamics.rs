@@ -57,6 +57,27 @@ pub struct Work {
     pub repulsion: Vec<DVec3>,
 }
 
+/// The deepest penetration of a free network node into the body at one state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Penetration {
+    /// R_S − |y_i − X| of the deepest free node, μm (0 when no node is inside).
+    pub depth: f64,
+    /// That node (None when no node is inside).
+    pub node: Option<usize>,
+    /// Its distance from the body centre, μm.
+    pub distance: f64,
+}
+
+/// The contact limits of a run in μm (`network.contact`, given in units of δ).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactLimits {
+    /// A step ending with a node deeper than this, and deeper than where it started, is
+    /// rejected ([`Rhs::admissible`]).
+    pub retry: f64,
+    /// A node deeper than this after an accepted step stops the run.
+    pub stop: f64,
+}
+
 /// Everything the right-hand side needs.
 pub struct Dynamics {
     pub system: CoupledSystem,
@@ -70,10 +91,35 @@ pub struct Dynamics {
     pub last: CoupledSolution,
     /// Coupling iterations summed over all evaluations (for benchmarks).
     pub total_iterations: u64,
+    pub contact: ContactLimits,
     pub work: Work,
 }
 
 impl Dynamics {
+    /// The deepest penetration of a free node into the body at the state `y` (anchors never
+    /// move and are not counted).
+    pub fn penetration(&self, y: &[f64]) -> Penetration {
+        let x = centre(y);
+        let r_s = self.repulsion.body_radius;
+        let net = &self.network;
+        let mut deepest = Penetration::default();
+        for k in 0..net.node_count() {
+            if net.anchored[k] {
+                continue;
+            }
+            let o = Layout::POS + 3 * k;
+            let d = (DVec3::new(y[o], y[o + 1], y[o + 2]) - x).length();
+            if r_s - d > deepest.depth {
+                deepest = Penetration {
+                    depth: r_s - d,
+                    node: Some(k),
+                    distance: d,
+                };
+            }
+        }
+        deepest
+    }
+
     /// Node positions of a state into the work buffer; link forces, node forces g + f_R.
     /// Returns Σ f_R.
     pub fn forces(&mut self, y: &[f64]) -> DVec3 {
@@ -150,5 +196,12 @@ impl Rhs for Dynamics {
             )));
         }
         Ok(())
+    }
+
+    /// SPEC §5: a step that ends with a node deeper than the retry depth, and deeper than the
+    /// deepest node where it started, is retried smaller.
+    fn admissible(&mut self, _t_new: f64, y_new: &[f64], y_old: &[f64]) -> Result<bool> {
+        let new = self.penetration(y_new).depth;
+        Ok(new <= self.contact.retry || new <= self.penetration(y_old).depth)
     }
 }

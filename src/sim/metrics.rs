@@ -53,6 +53,8 @@ pub struct Row {
     pub efficiency_norm: f64,
     pub pe: f64,
     pub max_stretch: f64,
+    /// The deepest penetration of a free node into the body, μm (0 when none).
+    pub penetration: f64,
     pub links_destroyed: usize,
     pub body_in: bool,
     pub flagellum_in: bool,
@@ -64,7 +66,7 @@ pub struct Row {
 pub const HEADER: &str = "t_s,x_um,y_um,z_um,qw,qx,qy,qz,yaw_rad,pitch_rad,roll_rad,theta_f_rad,\
 u_x_um_s,u_y_um_s,u_z_um_s,omega_bx_rad_s,omega_by_rad_s,omega_bz_rad_s,omega_f_rad_s,speed_um_s,\
 speed_avg_um_s,motor_hz_avg,efficiency,speed_norm,motor_norm,efficiency_norm,pe_fN_um,\
-max_stretch,links_destroyed,body_in,flagellum_in,exited,location,coupling_iterations";
+max_stretch,penetration_um,links_destroyed,body_in,flagellum_in,exited,location,coupling_iterations";
 
 impl Row {
     pub fn csv(&self) -> String {
@@ -99,6 +101,7 @@ impl Row {
             f(self.efficiency_norm),
             f(self.pe),
             f(self.max_stretch),
+            f(self.penetration),
             self.links_destroyed.to_string(),
             b(self.body_in).into(),
             b(self.flagellum_in).into(),
@@ -127,6 +130,11 @@ pub struct MetricsState {
     pub integral_time: f64,
     pub previous: Option<(f64, f64, f64)>,
     pub rows: u64,
+    /// The deepest penetration of a free node into the body seen so far (at step ends and
+    /// output rows), μm, with its node and time (None when no node has been inside).
+    pub deepest_penetration: f64,
+    pub deepest_node: Option<usize>,
+    pub deepest_time: Option<f64>,
 }
 
 /// Axis-aligned boxes overlap.
@@ -143,6 +151,8 @@ pub struct RowInput<'a> {
     pub sol: &'a crate::solve::CoupledSolution,
     pub pe: f64,
     pub max_stretch: f64,
+    pub penetration: f64,
+    pub penetration_node: Option<usize>,
     pub links_destroyed: usize,
     pub body_box: (DVec3, DVec3),
     pub flagellum_box: (DVec3, DVec3),
@@ -167,8 +177,18 @@ impl MetricsState {
         }
     }
 
+    /// Record a penetration of `depth` μm by `node` at `t` if it is the deepest so far.
+    pub fn note_penetration(&mut self, t: f64, depth: f64, node: Option<usize>) {
+        if node.is_some() && depth > self.deepest_penetration {
+            self.deepest_penetration = depth;
+            self.deepest_node = node;
+            self.deepest_time = Some(t);
+        }
+    }
+
     /// The row at one output time; updates the summary accumulators.
     pub fn row(&mut self, s: &MetricsSetup, inp: &RowInput) -> Row {
+        self.note_penetration(inp.t, inp.penetration, inp.penetration_node);
         let r = s.reference;
         let tb = r.body_period_s;
         self.history
@@ -264,6 +284,7 @@ impl MetricsState {
             efficiency_norm: efficiency / r.efficiency,
             pe: inp.pe,
             max_stretch: inp.max_stretch,
+            penetration: inp.penetration,
             links_destroyed: inp.links_destroyed,
             body_in,
             flagellum_in,

@@ -17,7 +17,7 @@ use crate::network::repulsion::Repulsion;
 use crate::network::{Links, Network};
 use crate::ode::{Dopri5, Rhs};
 use crate::solve::{AnchorReach, CoupledSolution, CoupledSystem};
-use dynamics::{centre, orientations, Dynamics, Layout, Work};
+use dynamics::{centre, orientations, ContactLimits, Dynamics, Layout, Penetration, Work};
 use metrics::{MetricsSetup, MetricsState, NewtonianRef, Row, RowInput};
 
 /// The evaluator a config asks for: `cpu`; `gpu` (the best adapter there is, software
@@ -81,6 +81,9 @@ pub fn geometry_key(cfg: &LoadedConfig) -> String {
     format!("{h:016x}")
 }
 
+/// Points per step at which the dissolution sphere's clearance is sampled before bisection.
+const DISSOLUTION_SAMPLES: usize = 4;
+
 /// A simulation in progress.
 pub struct Simulation {
     pub cfg: LoadedConfig,
@@ -106,13 +109,15 @@ impl Simulation {
         let network = crate::network::from_config(&cfg)?
             .unwrap_or_else(|| Network::new(Vec::new(), Vec::new(), Links::default()));
         let r_s = c.swimmer.body_radius;
+        let start = DVec3::from_array(c.start.position);
+        let heading = DVec3::from_array(c.start.direction).normalize();
         // No node may start inside the body.
         for (k, p) in network.positions.iter().enumerate() {
-            if p.length() <= r_s {
+            if (*p - start).length() <= r_s {
                 return Err(Error::Config {
                     file: cfg.source.clone(),
                     message: format!(
-                        "network node {k} at {p} lies inside the body (radius {r_s} μm about the origin)"
+                        "network node {k} at {p} lies inside the body at its start (radius {r_s} μm about start.position = {start})"
                     ),
                 });
             }
@@ -151,8 +156,8 @@ impl Simulation {
         let mut system = system;
         if let Some(reach) = AnchorReach::new(
             &anchor_pos,
-            DVec3::ZERO,
-            system.model.axis.normalize(),
+            start,
+            heading,
             1.25 * reference.speed_um_s * c.run.t_end,
         ) {
             system.build_anchor_basis(&reach);
@@ -162,7 +167,8 @@ impl Simulation {
             links: network.links.len(),
         };
         let mut y = vec![0.0; layout.dim()];
-        y[6] = 1.0; // identity quaternion (x, y, z, w)
+        y[..3].copy_from_slice(&c.start.position);
+        y[3..7].copy_from_slice(&c.start.orientation().to_array()); // (x, y, z, w)
         for (k, p) in network.positions.iter().enumerate() {
             y[Layout::POS + 3 * k..Layout::POS + 3 * k + 3].copy_from_slice(&p.to_array());
         }
@@ -172,12 +178,17 @@ impl Simulation {
             .network
             .dissolution
             .then_some((1.0 + c.network.dissolution_distance) * r_s);
+        let decay = c.network.decay_or_default(r_s);
         let dynamics = Dynamics {
             system,
             repulsion: Repulsion {
-                centre: DVec3::ZERO,
+                centre: start,
                 body_radius: r_s,
-                decay_length: c.network.decay_or_default(r_s),
+                decay_length: decay,
+            },
+            contact: ContactLimits {
+                retry: c.network.contact.retry_depth * decay,
+                stop: c.network.contact.stop_depth * decay,
             },
             warm: Default::default(),
             network,
@@ -218,13 +229,59 @@ impl Simulation {
         Ok(self.dissolve())
     }
 
-    /// One accepted step, not beyond `t_max`, with the check that no node is inside the body
-    /// before and after it.
+    /// One accepted step, not beyond `t_max` (cut back to the first dissolution event inside
+    /// it); then the contact check (SPEC §5): the deepest penetration is recorded, and a node
+    /// deeper than the stop depth ends the run.
     pub fn advance(&mut self, t_max: f64) -> Result<()> {
-        self.check_nodes()?;
+        // A state that is already past the stop depth (one given from outside) is refused
+        // before any step is tried on it.
+        self.check_contact(&self.dynamics.penetration(&self.y))?;
+        let t0 = self.t;
         self.integrator
             .step(&mut self.dynamics, &mut self.t, &mut self.y, t_max)?;
-        self.check_nodes()
+        if let Some(radius) = self.dissolution_radius {
+            self.cut_at_dissolution(t0, radius);
+        }
+        let p = self.dynamics.penetration(&self.y);
+        self.metrics.note_penetration(self.t, p.depth, p.node);
+        self.check_contact(&p)
+    }
+
+    /// Event location (SPEC §6): when an intact link meets the dissolution sphere inside the
+    /// step just taken from `t0`, the step is cut back to the first such time, the state there
+    /// taken from the continuous extension; [`Simulation::dissolve`] then destroys the link(s)
+    /// and restarts the integrator. The clearance is sampled at four points of the step and
+    /// the first sign change bisected, so which links go does not depend on where steps end.
+    fn cut_at_dissolution(&mut self, t0: f64, radius: f64) {
+        let t1 = self.t;
+        let n = self.dynamics.layout.nodes;
+        let mut state = vec![0.0; self.y.len()];
+        let mut pos = std::mem::take(&mut self.dynamics.work.pos);
+        let integrator = &self.integrator;
+        let hit = self.dynamics.network.first_meeting(
+            t0,
+            t1,
+            radius,
+            DISSOLUTION_SAMPLES,
+            &mut pos,
+            |t, pos| {
+                let ok = integrator.interpolate(t, &mut state);
+                debug_assert!(ok, "t lies in the step just taken");
+                pos.resize(n, DVec3::ZERO);
+                for (k, p) in pos.iter_mut().enumerate() {
+                    let o = Layout::POS + 3 * k;
+                    *p = DVec3::new(state[o], state[o + 1], state[o + 2]);
+                }
+                centre(&state)
+            },
+        );
+        self.dynamics.work.pos = pos;
+        if let Some(te) = hit.filter(|&te| te < t1) {
+            if self.integrator.interpolate(te, &mut self.y) {
+                self.t = te;
+                self.integrator.restart();
+            }
+        }
     }
 
     /// Dissolution at the current state (when on): destroys the links that cross the
@@ -248,26 +305,25 @@ impl Simulation {
         destroyed
     }
 
-    /// Stop with a diagnosis when a free node is inside the body.
-    fn check_nodes(&self) -> Result<()> {
-        let x = centre(&self.y);
-        let r_s = self.dynamics.repulsion.body_radius;
-        let net = &self.dynamics.network;
-        for k in 0..net.node_count() {
-            if net.anchored[k] {
-                continue;
-            }
-            let o = Layout::POS + 3 * k;
-            let d = (DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2]) - x).length();
-            if d < r_s {
-                return Err(Error::Solve(format!(
-                    "network node {k} entered the body at t = {:.6e} s (distance {d:.6} μm from \
-                     the centre, R_S = {r_s} μm): tighten run.ode tolerances or check the network",
-                    self.t
-                )));
-            }
+    /// Stop with a diagnosis when a free node is deeper in the body than the stop depth.
+    fn check_contact(&self, p: &Penetration) -> Result<()> {
+        let Some(k) = p.node else { return Ok(()) };
+        let lim = self.dynamics.contact;
+        if p.depth <= lim.stop {
+            return Ok(());
         }
-        Ok(())
+        let r_s = self.dynamics.repulsion.body_radius;
+        let delta = self.dynamics.repulsion.decay_length;
+        Err(Error::Solve(format!(
+            "network node {k} entered the body at t = {:.6e} s (distance {:.6} μm from the \
+             centre, R_S = {r_s} μm: {:.3e} μm = {:.2} δ deep, beyond network.contact.stop_depth \
+             = {} δ): the contact has failed; tighten run.ode tolerances or check the network",
+            self.t,
+            p.distance,
+            p.depth,
+            p.depth / delta,
+            lim.stop / delta,
+        )))
     }
 
     /// Swimmer nodes in the lab frame for the state `y` (body first, then flagellum).
@@ -331,6 +387,7 @@ impl Simulation {
             .collect();
         let rest = &y[d.layout.rest()..];
         let pe = d.network.potential_energy(&pos, rest);
+        let penetration = d.penetration(y);
         let max_stretch = d.network.max_relative_stretch(&pos);
         let inp = RowInput {
             t,
@@ -340,6 +397,8 @@ impl Simulation {
             sol: &d.last,
             pe,
             max_stretch,
+            penetration: penetration.depth,
+            penetration_node: penetration.node,
             links_destroyed: d.network.destroyed_count(),
             body_box: (x - DVec3::splat(r_s), x + DVec3::splat(r_s)),
             flagellum_box: aabb(&lab[nb..]),

@@ -152,6 +152,14 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
         sim.reference.motor_hz,
         sim.reference.body_period_s
     ));
+    // Links that the dissolution sphere meets at t = 0 go before the first step.
+    let destroyed = sim.dissolve();
+    if destroyed > 0 {
+        d.log(&format!(
+            "t = {:.6e} s: {destroyed} links dissolved ({destroyed} in all)",
+            sim.t
+        ));
+    }
     sim.prime()?;
     drive(&mut sim, &mut d, opts)?;
     Ok(dir.to_path_buf())
@@ -511,6 +519,11 @@ fn write_summary(sim: &Simulation, d: &Driver, status: &str, message: Option<&st
         "break_free_time_s": m.break_free_time,
         "steps_accepted": st.accepted,
         "steps_rejected": st.rejected,
+        "steps_rejected_contact": st.rejected_inadmissible,
+        "max_penetration_um": m.deepest_penetration,
+        "max_penetration_depth_decays": m.deepest_penetration / sim.dynamics.repulsion.decay_length,
+        "max_penetration_node": m.deepest_node,
+        "max_penetration_time_s": m.deepest_time,
         "rhs_evaluations": st.evaluations,
         "motor_rotations": rotations,
         "steps_per_motor_rotation": if rotations > 0.0 { Some(st.accepted as f64 / rotations) } else { None },
