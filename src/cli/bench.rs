@@ -44,6 +44,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             .spacing_or_default(cfg.config.swimmer.body_radius);
         sim.y[0] = lo.x + 1.5 * s;
     }
+    let y_start = sim.y.clone();
     let n = sim.y.len();
     let mut dy = vec![0.0; n];
     let y = sim.y.clone();
@@ -102,6 +103,9 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let st = sim.dynamics.system.stats;
     let rhs_ms_in_run = rotation_s * 1e3 / rhs_per_rotation.max(1.0);
     let basis_rank = sim.dynamics.system.basis.as_ref().map_or(0, |b| b.rank());
+    let rejected_per_rotation = sim.integrator.state.rejected as f64;
+    let free_stiffness = stiffness(&sim);
+    let contact = in_contact(&mut sim, &y_start, period)?;
     let rotations = cfg.config.run.t_end * sim.reference.motor_hz;
     let projected = rotations * rotation_s;
     let v = serde_json::json!({
@@ -128,6 +132,17 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "projected_run_s": projected,
         "t_end_s": cfg.config.run.t_end,
         "state_dim": n,
+        "rejected_per_rotation": rejected_per_rotation,
+        "stiffness_per_s": free_stiffness,
+        "contact": contact.as_ref().map(|c| serde_json::json!({
+            "node": c.node,
+            "steps_per_rotation": c.steps,
+            "rejected_per_rotation": c.rejected,
+            "rhs_per_rotation": c.rhs,
+            "rotation_wall_s": c.wall_s,
+            "max_penetration_um": c.max_penetration_um,
+            "stiffness_per_s": c.stiffness_per_s,
+        })),
     });
     if a.json {
         println!("{v}");
@@ -155,6 +170,16 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             st.exact - st0.exact
         );
         println!(
+            "  free swimming: {rejected_per_rotation} steps rejected in that rotation; estimated stiffness ρ ≈ {free_stiffness:.3e} s⁻¹"
+        );
+        match &contact {
+            Some(c) => println!(
+                "  in contact (node {} pressed on the body): per rotation {} steps, {} rejected, {} right-hand sides, {:.2} s; deepest penetration {:.3e} μm; estimated stiffness ρ ≈ {:.3e} s⁻¹",
+                c.node, c.steps, c.rejected, c.rhs, c.wall_s, c.max_penetration_um, c.stiffness_per_s
+            ),
+            None => println!("  in contact: no free network node to press on the body"),
+        }
+        println!(
             "  projected run to t = {} s         {:.0} s ({:.1} min)",
             cfg.config.run.t_end,
             projected,
@@ -162,4 +187,89 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         );
     }
     Ok(())
+}
+
+/// The spectral radius ρ that dopri5's stability cap estimated at the last step (s⁻¹; the cap
+/// is safety·3.3/ρ).
+fn stiffness(sim: &Simulation) -> f64 {
+    let st = &sim.integrator.state;
+    let safety = sim.integrator.options.stability_safety;
+    if st.h_stable.is_finite() && st.h_stable > 0.0 && safety > 0.0 {
+        safety * 3.3 / st.h_stable
+    } else {
+        0.0
+    }
+}
+
+/// One motor rotation in contact.
+struct Contact {
+    node: usize,
+    steps: f64,
+    rejected: f64,
+    rhs: f64,
+    wall_s: f64,
+    max_penetration_um: f64,
+    stiffness_per_s: f64,
+}
+
+/// One motor rotation with the body pressed on a free node, as when a swimmer is aimed at a
+/// node: from the initial state, the free node nearest to the swimmer's axis two spacings
+/// into the lattice is put on the body's front surface (a quarter of δ outside it) with the
+/// body centre 0.3 R_S ahead of the node's rest position, so that its links, stretched by
+/// 1.3 R_S, pull it inward (≈ 10² fN, the size of the contact forces of the paper's E = 25
+/// runs) and the repulsion holds it: the stiff regime of SPEC §5.
+fn in_contact(
+    sim: &mut Simulation,
+    y_start: &[f64],
+    period: f64,
+) -> swimnet::Result<Option<Contact>> {
+    use glam::DVec3;
+    use swimnet::sim::dynamics::Layout;
+    let Some((lo, _)) = sim.network_box else {
+        return Ok(None);
+    };
+    let c = &sim.cfg.config;
+    let r_s = c.swimmer.body_radius;
+    let s = c.network.spacing_or_default(r_s);
+    let target = DVec3::new(lo.x + 2.0 * s, 0.0, 0.0);
+    let net = &sim.dynamics.network;
+    let node_at = |y: &[f64], k: usize| {
+        let o = Layout::POS + 3 * k;
+        DVec3::new(y[o], y[o + 1], y[o + 2])
+    };
+    let Some(k) = (0..net.node_count())
+        .filter(|&k| !net.anchored[k])
+        .min_by(|&a, &b| {
+            let da = (node_at(y_start, a) - target).length();
+            let db = (node_at(y_start, b) - target).length();
+            da.total_cmp(&db)
+        })
+    else {
+        return Ok(None);
+    };
+    let rest = node_at(y_start, k);
+    let x = rest + DVec3::X * (0.3 * r_s);
+    let pressed = x + DVec3::X * (r_s + 0.25 * sim.dynamics.repulsion.decay_length);
+    sim.y.copy_from_slice(y_start);
+    sim.y[..3].copy_from_slice(&x.to_array());
+    let o = Layout::POS + 3 * k;
+    sim.y[o..o + 3].copy_from_slice(&pressed.to_array());
+    sim.t = 0.0;
+    sim.integrator.state = Default::default();
+    sim.metrics = swimnet::sim::metrics::MetricsState::new();
+    sim.prime()?;
+    let t = std::time::Instant::now();
+    while sim.t < period {
+        sim.step(period)?;
+    }
+    let st = &sim.integrator.state;
+    Ok(Some(Contact {
+        node: k,
+        steps: st.accepted as f64,
+        rejected: st.rejected as f64,
+        rhs: st.evaluations as f64,
+        wall_s: t.elapsed().as_secs_f64(),
+        max_penetration_um: sim.metrics.deepest_penetration,
+        stiffness_per_s: stiffness(sim),
+    }))
 }

@@ -112,7 +112,7 @@ impl Default for OdeOptions {
             atol: 1e-8,
             h_max: 0.0,
             h_min: 1e-12,
-            stability_safety: 0.8,
+            stability_safety: 0.9,
         }
     }
 }
