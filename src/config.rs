@@ -285,8 +285,22 @@ impl LoadedConfig {
         }
     }
 
+    /// Whether a config text sets nothing (only blank lines and comments): every value is
+    /// then the default, the paper's full case.
+    pub fn sets_nothing(text: &str) -> bool {
+        text.lines()
+            .map(str::trim)
+            .all(|l| l.is_empty() || l.starts_with('#'))
+    }
+
     pub fn from_file(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        if Self::sets_nothing(&text) {
+            eprintln!(
+                "swimnet: {} sets nothing: every value is the default (configs/paper.toml), the paper's full case at full resolution",
+                path.display()
+            );
+        }
         let source = path.display().to_string();
         let config = Config::from_toml(&text, &source)?;
         Ok(LoadedConfig {
@@ -564,6 +578,24 @@ impl Config {
         positive(f, "run.ode.atol", r.ode.atol, "absolute tolerance")?;
         non_negative(f, "run.ode.h_max", r.ode.h_max, "time step in s")?;
         positive(f, "run.ode.h_min", r.ode.h_min, "time step in s")?;
+        if r.ode.h_max > 0.0 && r.ode.h_min > r.ode.h_max {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "run.ode.h_min = {} is larger than run.ode.h_max = {}: expected h_min ≤ h_max (h_max = 0 means no limit)",
+                    r.ode.h_min, r.ode.h_max
+                ),
+            });
+        }
+        if r.output_interval > r.t_end {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "run.output_interval = {} s is longer than the run (run.t_end = {} s): the time series would hold only the row at t = 0",
+                    r.output_interval, r.t_end
+                ),
+            });
+        }
         let ss = r.ode.stability_safety;
         if !(0.0..=1.0).contains(&ss) {
             return Err(Error::Config {

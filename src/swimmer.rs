@@ -44,6 +44,16 @@ pub fn meshes(cfg: &LoadedConfig) -> Result<(Mesh, Mesh)> {
             let path = cfg.resolve(p);
             let m = gmsh::read(&path)?;
             m.validate(&path.display().to_string())?;
+            // Swimmer frame: the body is the sphere of radius R_S about the origin.
+            if let Some(x) = m.nodes.iter().find(|x| x.length() <= r) {
+                return Err(Error::mesh(
+                    path.display().to_string(),
+                    format!(
+                        "a flagellum node at {x} lies inside the body (distance {} ≤ swimmer.body_radius = {r} μm from the origin): the flagellum must be clear of the body",
+                        x.length()
+                    ),
+                ));
+            }
             m
         }
         None => helix::flagellum(&c.helix())?,

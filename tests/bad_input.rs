@@ -211,3 +211,286 @@ fn mesh_command_writes_vtk() {
     assert!(s.contains("POINTS 1776 double"));
     assert!(s.contains("CELLS 886 6202"));
 }
+
+// ---- Inputs that used to be accepted but wrong (resource limits, contradictions, meshes,
+// networks, the user's files), and odd inputs that must keep working.
+
+/// A tiny run: coarse swimmer, no network, two rows.
+const TINY: &str = "[mesh]\nbody_vertices = 30\nflagellum_around = 4\nflagellum_along = 16\n\n\
+[network]\nenabled = false\n\n[run]\nt_end = 0.002\noutput_interval = 0.001\nvtk_interval = 0.0\n\
+checkpoint_interval = 0.001\nbackend = \"cpu\"\n";
+
+fn write(dir: &std::path::Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+fn succeeds(args: &[&str]) -> String {
+    let out = swimnet(args);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "args {args:?}: {err}");
+    err
+}
+
+#[test]
+fn a_config_too_large_for_memory_is_refused_before_allocating() {
+    let d = common::tempdir();
+    let cfg = write(
+        d.path(),
+        "huge.toml",
+        "[network]\nnodes = [100000, 100000, 100000]\n",
+    );
+    fails_with(
+        &["network", &cfg],
+        &["huge.toml", "memory", "network nodes", "GiB"],
+    );
+    let cfg = write(d.path(), "mesh.toml", "[mesh]\nbody_vertices = 100000000\n");
+    let out = d.path().join("out");
+    fails_with(
+        &["run", &cfg, "--out", out.to_str().unwrap(), "-q"],
+        &["mesh.toml", "memory", "swimmer nodes"],
+    );
+    assert!(!out.exists(), "a refused run leaves nothing behind");
+}
+
+#[test]
+fn contradictory_run_settings_are_refused() {
+    let d = common::tempdir();
+    let cfg = write(
+        d.path(),
+        "steps.toml",
+        &format!("{TINY}\n[run.ode]\nh_min = 0.01\nh_max = 0.001\n"),
+    );
+    fails_with(
+        &["network", &cfg],
+        &["steps.toml", "run.ode.h_min", "h_max"],
+    );
+    let cfg = write(
+        d.path(),
+        "rows.toml",
+        &TINY.replace("output_interval = 0.001", "output_interval = 0.01"),
+    );
+    let out = d.path().join("out");
+    fails_with(
+        &["run", &cfg, "--out", out.to_str().unwrap(), "-q"],
+        &["rows.toml", "run.output_interval", "run.t_end"],
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn an_empty_config_says_it_means_the_paper_case() {
+    let d = common::tempdir();
+    let cfg = write(d.path(), "empty.toml", "# nothing set\n\n");
+    let err = succeeds(&["network", &cfg, "--json"]);
+    assert!(err.contains("empty.toml sets nothing"), "{err}");
+}
+
+#[test]
+fn a_gmsh_node_tag_defined_twice_is_named() {
+    let d = common::tempdir();
+    let text = "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n3\n1 0 0 0\n2 1 0 0\n1 0 1 0\n\
+                $EndNodes\n$Elements\n0\n$EndElements\n";
+    let p = write(d.path(), "dup.msh", text);
+    fails_with(
+        &["resistance", "--mesh", &p],
+        &["dup.msh", "line 8", "node tag 1 is defined twice"],
+    );
+}
+
+#[test]
+fn a_flagellum_mesh_inside_the_body_is_refused() {
+    // The octahedron of radius 1 as a flagellum, with a body of radius 2 around it.
+    let d = common::tempdir();
+    let mesh = common::data("octahedron_v41.msh");
+    let cfg = write(
+        d.path(),
+        "flag.toml",
+        &format!(
+            "[swimmer]\nbody_radius = 2.0\n\n[mesh]\nbody_vertices = 30\nflagellum_file = {:?}\n\n[network]\nenabled = false\n",
+            mesh.to_str().unwrap()
+        ),
+    );
+    fails_with(
+        &["newtonian", &cfg],
+        &[
+            "octahedron_v41.msh",
+            "inside the body",
+            "swimmer.body_radius",
+        ],
+    );
+}
+
+fn network_config(dir: &std::path::Path, nodes: &str, links: &str) -> String {
+    write(dir, "nodes.csv", nodes);
+    write(dir, "links.csv", links);
+    write(
+        dir,
+        "net.toml",
+        "[network]\nnodes_file = \"nodes.csv\"\nlinks_file = \"links.csv\"\n",
+    )
+}
+
+const NODES: &str = "id,x,y,z,anchored\n1,3,0,0,0\n2,4,0,0,0\n3,4,1,0,1\n";
+
+#[test]
+fn a_link_given_twice_is_named_with_both_lines() {
+    let d = common::tempdir();
+    // (1, 2) and then (2, 1): the same link, which would double its stiffness.
+    let cfg = network_config(
+        d.path(),
+        NODES,
+        "i,j,stiffness,viscosity\n1,2,25,inf\n2,3,25,inf\n2,1,25,inf\n",
+    );
+    fails_with(
+        &["network", &cfg],
+        &["links.csv", "line 4", "already given on line 2"],
+    );
+}
+
+#[test]
+fn a_link_between_coincident_nodes_is_refused() {
+    let d = common::tempdir();
+    let cfg = network_config(
+        d.path(),
+        "id,x,y,z,anchored\n1,3,0,0,0\n2,3,0,0,0\n",
+        "i,j,stiffness,viscosity\n1,2,25,inf\n",
+    );
+    fails_with(
+        &["network", &cfg],
+        &["links.csv", "line 2", "same position"],
+    );
+}
+
+#[test]
+fn csv_with_a_byte_order_mark_and_crlf_reads() {
+    let d = common::tempdir();
+    let nodes = format!("\u{feff}{}", NODES.replace('\n', "\r\n"));
+    let cfg = network_config(
+        d.path(),
+        &nodes,
+        "\u{feff}i,j,stiffness,viscosity\r\n1,2,25,inf\r\n2,3,25,inf\r\n",
+    );
+    let out = swimnet(&["network", &cfg, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (v["nodes"].as_u64(), v["links"].as_u64()),
+        (Some(3), Some(2))
+    );
+}
+
+#[test]
+fn a_node_inside_the_flagellum_at_the_start_is_refused() {
+    // One layer of 4 × 4 nodes; the swimmer's axis through the node line at (·, s/2, s/2),
+    // the body 0.83 μm ahead of the node: the node lies 0.05 μm into the flagellum's tube.
+    let d = common::tempdir();
+    let (rs, df) = (0.6204, 0.16);
+    let s = 2.0 * rs;
+    let x = rs + 0.1 + rs + df + 0.05;
+    let cfg = write(
+        d.path(),
+        "flag.toml",
+        &format!(
+            "[mesh]\nbody_vertices = 30\nflagellum_around = 4\nflagellum_along = 16\n\n[network]\nnodes = [1, 4, 4]\n\n[start]\nposition = [{x}, {h}, {h}]\n",
+            h = 0.5 * s
+        ),
+    );
+    let out = d.path().join("out");
+    fails_with(
+        &["run", &cfg, "--out", out.to_str().unwrap(), "-q"],
+        &["flag.toml", "inside the flagellum", "start.position"],
+    );
+    assert!(!out.exists(), "a refused run leaves nothing behind");
+}
+
+#[test]
+fn a_run_never_writes_into_a_folder_of_other_files() {
+    let d = common::tempdir();
+    let cfg = write(d.path(), "tiny.toml", TINY);
+    let mine = d.path().join("mine");
+    fs::create_dir(&mine).unwrap();
+    fs::write(mine.join("notes.txt"), "my notes").unwrap();
+    fs::write(mine.join("config.toml"), "my own config").unwrap();
+    // Refused without --force: not a run folder.
+    fails_with(
+        &["run", &cfg, "--out", mine.to_str().unwrap(), "-q"],
+        &["not empty", "not a swimnet run folder", "--force"],
+    );
+    // Refused with --force too: config.toml is the user's.
+    fails_with(
+        &[
+            "run",
+            &cfg,
+            "--out",
+            mine.to_str().unwrap(),
+            "-q",
+            "--force",
+        ],
+        &["config.toml", "never overwrites"],
+    );
+    assert_eq!(
+        fs::read_to_string(mine.join("config.toml")).unwrap(),
+        "my own config"
+    );
+    let names: Vec<String> = fs::read_dir(&mine)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 2, "nothing was added: {names:?}");
+    // With --force beside files that do not clash, the run goes in and the notes stay.
+    fs::remove_file(mine.join("config.toml")).unwrap();
+    succeeds(&[
+        "run",
+        &cfg,
+        "--out",
+        mine.to_str().unwrap(),
+        "-q",
+        "--force",
+    ]);
+    assert_eq!(
+        fs::read_to_string(mine.join("notes.txt")).unwrap(),
+        "my notes"
+    );
+    assert!(mine.join("summary.json").exists());
+}
+
+#[test]
+fn odd_but_valid_uses_keep_working() {
+    let d = common::tempdir();
+    // CRLF line endings in a config.
+    let cfg = write(d.path(), "crlf.toml", &TINY.replace('\n', "\r\n"));
+    let out = d.path().join("run");
+    let o = out.to_str().unwrap();
+    succeeds(&["run", &cfg, "--out", o, "-q"]);
+    // --force over an earlier run, and resume of a finished run (it stays completed).
+    succeeds(&["run", &cfg, "--out", o, "-q", "--force"]);
+    let before = fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    succeeds(&["resume", o, "-q"]);
+    let after = fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    assert_eq!(before, after);
+    let s: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "completed");
+    // A network without anchors.
+    let nd = d.path().join("net");
+    fs::create_dir(&nd).unwrap();
+    let cfg = network_config(
+        &nd,
+        "id,x,y,z,anchored\n1,3,0,0,0\n2,4,0,0,0\n",
+        "i,j,stiffness,viscosity\n1,2,25,inf\n",
+    );
+    let out = swimnet(&["network", &cfg, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["anchors"].as_u64(), Some(0));
+}

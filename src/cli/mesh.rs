@@ -14,6 +14,10 @@ pub struct Args {
 
 pub fn run(a: Args) -> swimnet::Result<()> {
     let cfg = LoadedConfig::load(a.config.as_deref())?;
+    swimnet::sim::resources::check(
+        &swimnet::sim::resources::Sizes::from_config(&cfg.config),
+        &cfg.source,
+    )?;
     let (body, flag) = swimnet::swimmer::meshes(&cfg)?;
     let mut mesh = body.clone();
     mesh.append(&flag);

@@ -20,6 +20,10 @@ pub struct Args {
 
 pub fn run(a: Args) -> swimnet::Result<()> {
     let cfg = LoadedConfig::load(a.config.as_deref())?;
+    swimnet::sim::resources::check(
+        &swimnet::sim::resources::Sizes::from_config(&cfg.config),
+        &cfg.source,
+    )?;
     let net = swimnet::network::from_config(&cfg)?.ok_or_else(|| Error::Config {
         file: cfg.source.clone(),
         message: "network.enabled = false: there is no network to describe".into(),

@@ -14,6 +14,10 @@ pub struct Args {
 
 pub fn run(a: Args) -> swimnet::Result<()> {
     let cfg = LoadedConfig::load(a.config.as_deref())?;
+    swimnet::sim::resources::check(
+        &swimnet::sim::resources::Sizes::from_config(&cfg.config),
+        &cfg.source,
+    )?;
     let eval = CpuEvaluator::default();
     let t0 = std::time::Instant::now();
     let (model, _sol, m) = swimnet::swimmer::newtonian(&cfg, &eval)?;

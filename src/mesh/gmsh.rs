@@ -198,7 +198,12 @@ fn read_nodes2(lines: &mut Lines, nodes: &mut HashMap<u64, DVec3>) -> Result<()>
                 format!("node tag {}: expected a positive integer", v[0]),
             ));
         }
-        nodes.insert(v[0] as u64, DVec3::new(v[1], v[2], v[3]));
+        if nodes
+            .insert(v[0] as u64, DVec3::new(v[1], v[2], v[3]))
+            .is_some()
+        {
+            return Err(lines.err(ln, format!("node tag {} is defined twice", v[0])));
+        }
     }
     Ok(())
 }
@@ -217,8 +222,10 @@ fn read_nodes4(lines: &mut Lines, nodes: &mut HashMap<u64, DVec3>) -> Result<()>
             tags.push(t[0]);
         }
         for tag in tags {
-            let (_, x) = lines.numbers::<f64>("node coordinates x y z", 3)?;
-            nodes.insert(tag, DVec3::new(x[0], x[1], x[2]));
+            let (ln, x) = lines.numbers::<f64>("node coordinates x y z", 3)?;
+            if nodes.insert(tag, DVec3::new(x[0], x[1], x[2])).is_some() {
+                return Err(lines.err(ln, format!("node tag {tag} is defined twice")));
+            }
         }
     }
     Ok(())

@@ -44,6 +44,8 @@ fn table<'a>(text: &'a str, file: &str, required: &[&str], optional: &[&str]) ->
         line,
         message,
     };
+    // A UTF-8 byte-order mark (spreadsheets write one) is not part of the first column's name.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text
         .lines()
         .enumerate()
@@ -210,6 +212,7 @@ pub fn parse(
         line,
         message,
     };
+    let mut seen: HashMap<(usize, usize), usize> = HashMap::new();
     for (line, row) in &lt.rows {
         let line = *line;
         let mut ends = [0usize; 2];
@@ -226,6 +229,28 @@ pub fn parse(
             return Err(lerr(
                 line,
                 format!("link from node {} to itself", lt.id(line, row, "i")?),
+            ));
+        }
+        let key = (ends[0].min(ends[1]), ends[0].max(ends[1]));
+        if let Some(first) = seen.insert(key, line) {
+            return Err(lerr(
+                line,
+                format!(
+                    "the link between nodes {} and {} is already given on line {first}: each pair of nodes takes one link (a second would double its stiffness)",
+                    lt.id(line, row, "i")?,
+                    lt.id(line, row, "j")?
+                ),
+            ));
+        }
+        if positions[ends[0]] == positions[ends[1]] {
+            return Err(lerr(
+                line,
+                format!(
+                    "the link joins nodes {} and {}, which are at the same position {}: a link needs a direction",
+                    lt.id(line, row, "i")?,
+                    lt.id(line, row, "j")?,
+                    positions[ends[0]]
+                ),
             ));
         }
         let e = lt.f64(line, row, "stiffness")?.expect("required column");

@@ -4,6 +4,7 @@
 pub mod checkpoint;
 pub mod dynamics;
 pub mod metrics;
+pub mod resources;
 pub mod run;
 
 use glam::DVec3;
@@ -104,10 +105,22 @@ impl Simulation {
     /// cached one with the right key is given), initial state.
     pub fn new(cfg: LoadedConfig, cached: Option<NewtonianRef>) -> Result<Self> {
         let c = cfg.config.clone();
+        // Before anything large is allocated: the sizes the config asks for must fit.
+        resources::check(&resources::Sizes::from_config(&c), &cfg.source)?;
         let eval = evaluator(&c.run.backend, &c.run.precision, &cfg.source)?;
         let model = crate::swimmer::model(&cfg)?;
         let network = crate::network::from_config(&cfg)?
             .unwrap_or_else(|| Network::new(Vec::new(), Vec::new(), Links::default()));
+        // Again with what the files held.
+        resources::check(
+            &resources::Sizes {
+                swimmer_nodes: model.nodes().len() as f64,
+                network_nodes: network.node_count() as f64,
+                links: network.links.len() as f64,
+                anchors: network.anchor_count() as f64,
+            },
+            &cfg.source,
+        )?;
         let r_s = c.swimmer.body_radius;
         let start = DVec3::from_array(c.start.position);
         let heading = DVec3::from_array(c.start.direction).normalize();
@@ -120,6 +133,31 @@ impl Simulation {
                         "network node {k} at {p} lies inside the body at its start (radius {r_s} μm about start.position = {start})"
                     ),
                 });
+            }
+        }
+        // Nor inside the (generated) flagellum: its tube is the set of points within d_f/2
+        // of the centreline, in the swimmer frame.
+        if c.mesh.flagellum_file.is_none() {
+            let line = crate::mesh::helix::Centreline::new(c.helix());
+            let radius = 0.5 * c.swimmer.flagellum_diameter;
+            let back = c.start.orientation().inverse();
+            let reach = c.swimmer.amplitude + radius;
+            let x_lo = -(r_s + c.swimmer.flagellum_diameter) - line.length_param() - radius;
+            let x_hi = -r_s;
+            for (k, p) in network.positions.iter().enumerate() {
+                let q = back * (*p - start);
+                if q.x < x_lo || q.x > x_hi || q.y.abs() > reach || q.z.abs() > reach {
+                    continue;
+                }
+                let d = line.distance(q);
+                if d <= radius {
+                    return Err(Error::Config {
+                        file: cfg.source.clone(),
+                        message: format!(
+                            "network node {k} at {p} lies inside the flagellum at its start ({d:.4} μm from its centreline, tube radius {radius} μm): move start.position or the network"
+                        ),
+                    });
+                }
             }
         }
         let anchors: Vec<usize> = (0..network.node_count())

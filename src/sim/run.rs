@@ -80,10 +80,53 @@ fn read_reference(dir: &Path) -> Option<NewtonianRef> {
     serde_json::from_str(&t).ok()
 }
 
-/// Start a run of `cfg` in `dir`.
-pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
-    if dir.join("timeseries.csv").exists() || dir.join("checkpoint.bin").exists() {
-        if !opts.force {
+/// The mark a run folder carries (an empty file), so that swimnet recognizes its own folders.
+const MARKER: &str = ".swimnet-run";
+
+/// The files and folders a run writes in its folder.
+const RUN_FILES: &[&str] = &[
+    "config.toml",
+    "newtonian.json",
+    "timeseries.csv",
+    "summary.json",
+    "checkpoint.bin",
+    "swimmer.pvd",
+    "network.pvd",
+    "run.log",
+    "vtk",
+];
+
+/// A folder that swimnet made for a run: it carries the mark, or (runs of earlier versions)
+/// both a config copy and a time series.
+fn is_run_folder(dir: &Path) -> bool {
+    dir.join(MARKER).exists()
+        || (dir.join("config.toml").exists() && dir.join("timeseries.csv").exists())
+}
+
+/// Whether `dir` may receive a new run, and what to clear first: an absent or empty folder
+/// always; a run folder with --force (its run files are replaced); a folder of other files
+/// only with --force, and never one where a run file would replace a file swimnet did not
+/// write.
+fn check_out_dir(dir: &Path, force: bool) -> Result<bool> {
+    let entries: Vec<String> = match std::fs::read_dir(dir) {
+        Ok(rd) => rd
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(false),
+        Err(e) if dir.is_file() => {
+            return Err(Error::invalid(
+                "--out",
+                format!("{} is a file, not a folder ({e})", dir.display()),
+            ))
+        }
+        Err(e) => return Err(Error::io(dir, e)),
+    };
+    if entries.is_empty() {
+        return Ok(false);
+    }
+    if is_run_folder(dir) {
+        if !force && (dir.join("timeseries.csv").exists() || dir.join("checkpoint.bin").exists()) {
             return Err(Error::invalid(
                 "--out",
                 format!(
@@ -93,28 +136,66 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
                 ),
             ));
         }
-        for f in [
-            "timeseries.csv",
-            "checkpoint.bin",
-            "summary.json",
-            "run.log",
-            "swimmer.pvd",
-            "network.pvd",
-        ] {
+        return Ok(true);
+    }
+    let mut sample = entries.clone();
+    sample.sort();
+    sample.truncate(3);
+    if !force {
+        return Err(Error::invalid(
+            "--out",
+            format!(
+                "{} is not empty and is not a swimnet run folder (it holds {}{}): choose a new or \
+                 empty folder, or pass --force to write the run beside those files",
+                dir.display(),
+                sample.join(", "),
+                if entries.len() > 3 { ", …" } else { "" }
+            ),
+        ));
+    }
+    let clash: Vec<&str> = RUN_FILES
+        .iter()
+        .copied()
+        .filter(|f| entries.iter().any(|e| e == f))
+        .collect();
+    if !clash.is_empty() {
+        return Err(Error::invalid(
+            "--out",
+            format!(
+                "{} is not a swimnet run folder and holds {}, which a run would replace: swimnet \
+                 never overwrites files it did not write; choose another folder",
+                dir.display(),
+                clash.join(", ")
+            ),
+        ));
+    }
+    Ok(false)
+}
+
+/// Start a run of `cfg` in `dir`. Everything is set up (and every input checked) before the
+/// folder is touched, so a refused run leaves nothing behind.
+pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
+    let replace = check_out_dir(dir, opts.force)?;
+    let config = resolved(&cfg);
+    let text = config.to_toml();
+    let cached = if replace { read_reference(dir) } else { None };
+    let mut sim = Simulation::new(
+        LoadedConfig {
+            config,
+            source: cfg.source.clone(),
+            dir: cfg.dir.clone(),
+        },
+        cached,
+    )?;
+    if replace {
+        for f in RUN_FILES.iter().filter(|f| **f != "vtk") {
             let _ = std::fs::remove_file(dir.join(f));
         }
         let _ = std::fs::remove_dir_all(dir.join("vtk"));
     }
     io(dir, std::fs::create_dir_all(dir.join("vtk")))?;
-    let config = resolved(&cfg);
-    let text = config.to_toml();
+    write_atomic(&dir.join(MARKER), b"")?;
     write_atomic(&dir.join("config.toml"), text.as_bytes())?;
-    let cfg = LoadedConfig {
-        config,
-        source: dir.join("config.toml").display().to_string(),
-        dir: dir.to_path_buf(),
-    };
-    let mut sim = Simulation::new(cfg, read_reference(dir))?;
     write_atomic(
         &dir.join("newtonian.json"),
         serde_json::to_string_pretty(&sim.reference)

@@ -1,0 +1,106 @@
+//! The memory a run will need, estimated from its config before anything large is allocated,
+//! so that a config that cannot fit is refused with the estimate instead of aborting in an
+//! allocation (or swapping for minutes).
+//!
+//! The dense blocks dominate: the swimmer block of order 3N_S + 7 is held as the assembled
+//! matrix, its LU factors, the explicit inverse and the blocked copy (five dense copies,
+//! measured: 1.16 GB resident for the paper case, whose copies are 228 MB each); the anchor
+//! block of order 3N_A as matrix and factors. The rest is linear in the network (positions,
+//! links, the integrator's ten state-sized vectors).
+
+use crate::config::Config;
+use crate::error::{Error, Result};
+
+/// Counts that set the memory of a run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sizes {
+    pub swimmer_nodes: f64,
+    pub network_nodes: f64,
+    pub links: f64,
+    pub anchors: f64,
+}
+
+impl Sizes {
+    /// From the config alone (generated meshes and lattice; files count as what they hold,
+    /// which is known only once read: `None` then for that part).
+    pub fn from_config(c: &Config) -> Sizes {
+        let m = &c.mesh;
+        // A closed quadratic mesh of V vertices has 2V − 4 triangles and 4V − 6 nodes.
+        let body = if m.body_file.is_some() {
+            0.0
+        } else {
+            4.0 * m.body_vertices as f64
+        };
+        let flagellum = if m.flagellum_file.is_some() {
+            0.0
+        } else {
+            let around = m.flagellum_around as f64;
+            let vertices = around
+                * (m.flagellum_along as f64 + 1.0 + 2.0 * m.flagellum_cap_rings as f64)
+                + 2.0;
+            4.0 * vertices
+        };
+        let n = &c.network;
+        let (nodes, links, anchors) = if !n.enabled || n.nodes_file.is_some() {
+            (0.0, 0.0, 0.0)
+        } else {
+            let [x, y, z] = n.nodes.map(|v| v as f64);
+            let inner = |a: f64| (a - 2.0).max(0.0);
+            (
+                x * y * z,
+                9.0 * x * y * z,
+                x * (y * z - inner(y) * inner(z)),
+            )
+        };
+        Sizes {
+            swimmer_nodes: body + flagellum,
+            network_nodes: nodes,
+            links,
+            anchors,
+        }
+    }
+
+    /// Bytes the run will hold at its peak.
+    pub fn bytes(&self) -> f64 {
+        let swimmer = 3.0 * self.swimmer_nodes + 7.0;
+        let anchors = 3.0 * self.anchors;
+        let state = 3.0 * self.network_nodes + self.links;
+        8.0 * (5.0 * swimmer * swimmer + 2.0 * anchors * anchors)
+            + 400.0 * self.network_nodes
+            + 120.0 * self.links
+            + 8.0 * 12.0 * state
+            + 2.0e4 * self.swimmer_nodes
+    }
+}
+
+/// Memory the system says is available (`MemAvailable` of /proc/meminfo), where it says so.
+pub fn available_bytes() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// Refuse sizes whose estimate exceeds the memory available (or 2⁴⁰ bytes where the system
+/// does not say).
+pub fn check(sizes: &Sizes, source: &str) -> Result<()> {
+    let need = sizes.bytes();
+    let have = available_bytes().unwrap_or(1024f64.powi(4));
+    if need.is_finite() && need <= have {
+        return Ok(());
+    }
+    let gib = |b: f64| b / 1024f64.powi(3);
+    Err(Error::Config {
+        file: source.into(),
+        message: format!(
+            "this run needs about {:.3e} GiB of memory ({:.0} swimmer nodes: a dense swimmer block of order {:.0}; {:.0} network nodes, {:.0} links, {:.0} anchors) and {:.1} GiB are available: coarsen mesh.* or network.nodes",
+            gib(need),
+            sizes.swimmer_nodes,
+            3.0 * sizes.swimmer_nodes + 7.0,
+            sizes.network_nodes,
+            sizes.links,
+            sizes.anchors,
+            gib(have)
+        ),
+    })
+}
