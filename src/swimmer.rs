@@ -29,8 +29,9 @@ pub fn meshes(cfg: &LoadedConfig) -> Result<(Mesh, Mesh)> {
                 return Err(Error::mesh(
                     path.display().to_string(),
                     format!(
-                        "node {i} at distance {} from the origin: the body must be a sphere of \
+                        "{} at {x}, distance {} from the origin: the body must be a sphere of \
                          radius swimmer.body_radius = {r} μm centred at the origin",
+                        m.node_label(i),
                         x.length()
                     ),
                 ));
@@ -45,11 +46,12 @@ pub fn meshes(cfg: &LoadedConfig) -> Result<(Mesh, Mesh)> {
             let m = gmsh::read(&path)?;
             m.validate(&path.display().to_string())?;
             // Swimmer frame: the body is the sphere of radius R_S about the origin.
-            if let Some(x) = m.nodes.iter().find(|x| x.length() <= r) {
+            if let Some((i, x)) = m.nodes.iter().enumerate().find(|(_, x)| x.length() <= r) {
                 return Err(Error::mesh(
                     path.display().to_string(),
                     format!(
-                        "a flagellum node at {x} lies inside the body (distance {} ≤ swimmer.body_radius = {r} μm from the origin): the flagellum must be clear of the body",
+                        "{} at {x} lies inside the body (distance {} ≤ swimmer.body_radius = {r} μm from the origin): the flagellum must be clear of the body",
+                        m.node_label(i),
                         x.length()
                     ),
                 ));

@@ -178,7 +178,7 @@ fn body_file_that_is_not_a_sphere() {
     fs::write(&p, "[mesh]\nbody_file = \"oct.msh\"\n").unwrap();
     fails_with(
         &["newtonian", p.to_str().unwrap()],
-        &["oct.msh", "sphere of radius"],
+        &["oct.msh", "sphere of radius", "node 101 at"],
     );
 }
 
@@ -493,4 +493,76 @@ fn odd_but_valid_uses_keep_working() {
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["anchors"].as_u64(), Some(0));
+}
+
+#[test]
+fn mesh_messages_name_the_files_own_tags() {
+    // An element whose edges run the wrong way round (nodes 2 and 3 swapped in element 7 of
+    // the octahedron): the message names the file's element tag, not an internal index.
+    let d = common::tempdir();
+    let text = fs::read_to_string(common::data("octahedron_v41.msh")).unwrap();
+    let elements = text.find("$Elements").unwrap();
+    let (head, tail) = text.split_at(elements);
+    let mut lines: Vec<String> = tail.lines().map(String::from).collect();
+    // The first element line of the block: "tag n1 n2 n3 n4 n5 n6"; swap n2 and n3.
+    let k = lines
+        .iter()
+        .position(|l| l.split_whitespace().count() == 7)
+        .unwrap();
+    let mut f: Vec<&str> = lines[k].split_whitespace().collect();
+    let tag = f[0].to_string();
+    f.swap(2, 3);
+    f.swap(4, 6);
+    lines[k] = f.join(" ");
+    let p = write(
+        d.path(),
+        "flipped.msh",
+        &format!("{head}{}\n", lines.join("\n")),
+    );
+    let out = swimnet(&["resistance", "--mesh", &p]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("flipped.msh") && err.contains("not consistently oriented"),
+        "{err}"
+    );
+    // The file's node tags are 101–118 and its element tags 1–10 (internal indices would be
+    // 0–17 and 0–7): every node the message names is a file tag.
+    let named = |what: &str| -> Vec<u64> {
+        err.split(what)
+            .skip(1)
+            .filter_map(|r| r.split(|c: char| !c.is_ascii_digit()).next()?.parse().ok())
+            .collect()
+    };
+    let nodes = named("node ");
+    assert!(
+        !nodes.is_empty() && nodes.iter().all(|&n| (101..=118).contains(&n)),
+        "{err}"
+    );
+    let elements = named("element ");
+    assert!(
+        !elements.is_empty() && elements.iter().all(|&e| e >= 3),
+        "{err} (flipped {tag})"
+    );
+}
+
+#[test]
+fn huge_coordinates_are_blamed_on_the_coordinates() {
+    let d = common::tempdir();
+    let cfg = network_config(
+        d.path(),
+        "id,x,y,z,anchored\n1,1e300,0,0,0\n2,-1e300,0,0,0\n",
+        "i,j,stiffness,viscosity\n1,2,25,inf\n",
+    );
+    let out = swimnet(&["network", &cfg]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("links.csv, line 2") && err.contains("nodes.csv"),
+        "{err}"
+    );
+    assert!(
+        err.contains("coordinates") && !err.contains("rest_length0"),
+        "{err}"
+    );
 }

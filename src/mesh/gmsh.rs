@@ -93,7 +93,7 @@ pub fn parse(text: &str, name: &str) -> Result<Mesh> {
     };
     let mut version: Option<f64> = None;
     let mut nodes: HashMap<u64, DVec3> = HashMap::new();
-    let mut tris: Vec<[u64; 6]> = Vec::new();
+    let mut tris: Vec<(u64, [u64; 6])> = Vec::new();
     while lines.pos < lines.lines.len() {
         let (ln, l) = lines.next("a section")?;
         match l {
@@ -169,7 +169,7 @@ pub fn parse(text: &str, name: &str) -> Result<Mesh> {
     }
     // Keep the used nodes in the order of their tags, so that a file written by
     // `write_msh22` reads back with the same numbering.
-    let mut used: Vec<u64> = tris.iter().flatten().copied().collect();
+    let mut used: Vec<u64> = tris.iter().flat_map(|t| t.1).collect();
     used.sort_unstable();
     used.dedup();
     let mut index: HashMap<u64, usize> = HashMap::with_capacity(used.len());
@@ -183,8 +183,10 @@ pub fn parse(text: &str, name: &str) -> Result<Mesh> {
         })?;
         index.insert(tag, out.nodes.len());
         out.nodes.push(*p);
+        out.node_tags.push(tag);
     }
-    out.elements = tris.iter().map(|t| t.map(|tag| index[&tag])).collect();
+    out.elements = tris.iter().map(|t| t.1.map(|tag| index[&tag])).collect();
+    out.element_tags = tris.iter().map(|t| t.0).collect();
     Ok(out)
 }
 
@@ -231,7 +233,7 @@ fn read_nodes4(lines: &mut Lines, nodes: &mut HashMap<u64, DVec3>) -> Result<()>
     Ok(())
 }
 
-fn read_elements2(lines: &mut Lines, tris: &mut Vec<[u64; 6]>) -> Result<()> {
+fn read_elements2(lines: &mut Lines, tris: &mut Vec<(u64, [u64; 6])>) -> Result<()> {
     let (_, n) = lines.numbers::<usize>("the number of elements", 1)?;
     for _ in 0..n[0] {
         let (ln, v) = lines.numbers::<u64>("an element: tag type ntags tags... nodes...", 3)?;
@@ -248,12 +250,12 @@ fn read_elements2(lines: &mut Lines, tris: &mut Vec<[u64; 6]>) -> Result<()> {
                 ),
             ));
         }
-        tris.push(std::array::from_fn(|k| v[3 + ntags + k]));
+        tris.push((v[0], std::array::from_fn(|k| v[3 + ntags + k])));
     }
     Ok(())
 }
 
-fn read_elements4(lines: &mut Lines, tris: &mut Vec<[u64; 6]>) -> Result<()> {
+fn read_elements4(lines: &mut Lines, tris: &mut Vec<(u64, [u64; 6])>) -> Result<()> {
     let (_, h) =
         lines.numbers::<usize>("numEntityBlocks numElements minElementTag maxElementTag", 4)?;
     for _ in 0..h[0] {
@@ -273,7 +275,7 @@ fn read_elements4(lines: &mut Lines, tris: &mut Vec<[u64; 6]>) -> Result<()> {
                     ),
                 ));
             }
-            tris.push(std::array::from_fn(|k| v[1 + k]));
+            tris.push((v[0], std::array::from_fn(|k| v[1 + k])));
         }
     }
     Ok(())

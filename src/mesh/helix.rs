@@ -475,6 +475,7 @@ pub fn flagellum(params: &HelixParams) -> Result<Mesh> {
                 .iter()
                 .map(|e| [e[0], e[2], e[1], e[5], e[4], e[3]])
                 .collect(),
+            ..Default::default()
         }
     } else {
         mesh

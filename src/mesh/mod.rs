@@ -22,6 +22,10 @@ use crate::quadrature::collapsed_gauss;
 pub struct Mesh {
     pub nodes: Vec<DVec3>,
     pub elements: Vec<[usize; 6]>,
+    /// The tags a mesh file gave its nodes and elements (empty for generated meshes), so that
+    /// messages name what the user's file says.
+    pub node_tags: Vec<u64>,
+    pub element_tags: Vec<u64>,
 }
 
 /// The quadratic shape functions at (s, t).
@@ -157,6 +161,22 @@ impl Mesh {
         self.element(e).eval_oriented(s, t).2.normalize()
     }
 
+    /// "node TAG" (the file's tag) or "node i" (0-based, generated meshes).
+    pub fn node_label(&self, i: usize) -> String {
+        match self.node_tags.get(i) {
+            Some(t) => format!("node {t}"),
+            None => format!("node {i}"),
+        }
+    }
+
+    /// "element TAG" or "element e", as [`Mesh::node_label`].
+    pub fn element_label(&self, e: usize) -> String {
+        match self.element_tags.get(e) {
+            Some(t) => format!("element {t}"),
+            None => format!("element {e}"),
+        }
+    }
+
     /// Checks that the mesh is a usable closed surface: indices in range, no degenerate
     /// element, every edge shared by exactly two elements with the same midpoint node and
     /// opposite directions (a closed, consistently oriented surface), no unused node.
@@ -168,7 +188,10 @@ impl Mesh {
         let n = self.nodes.len();
         for (i, p) in self.nodes.iter().enumerate() {
             if !p.is_finite() {
-                return Err(err(format!("node {i} has a non-finite coordinate")));
+                return Err(err(format!(
+                    "{} has a non-finite coordinate",
+                    self.node_label(i)
+                )));
             }
         }
         let mut used = vec![false; n];
@@ -178,7 +201,8 @@ impl Mesh {
             for &k in el {
                 if k >= n {
                     return Err(err(format!(
-                        "element {e} refers to node {k}, but there are {n} nodes"
+                        "{} refers to node {k}, but there are {n} nodes",
+                        self.element_label(e)
                     )));
                 }
                 used[k] = true;
@@ -186,7 +210,7 @@ impl Mesh {
             let mut sorted = *el;
             sorted.sort_unstable();
             if sorted.windows(2).any(|w| w[0] == w[1]) {
-                return Err(err(format!("element {e} repeats a node")));
+                return Err(err(format!("{} repeats a node", self.element_label(e))));
             }
             for (a, b, m) in [
                 (el[0], el[1], el[3]),
@@ -195,33 +219,44 @@ impl Mesh {
             ] {
                 if edges.insert((a, b), (m, e)).is_some() {
                     return Err(err(format!(
-                        "edge {a}–{b} is used twice in the same direction (element {e}): \
-                         the surface is not consistently oriented or not a manifold"
+                        "the edge from {} to {} is used twice in the same direction ({}): \
+                         the surface is not consistently oriented or not a manifold",
+                        self.node_label(a),
+                        self.node_label(b),
+                        self.element_label(e)
                     )));
                 }
             }
             let (_, _, j) = self.element(e).eval(1.0 / 3.0, 1.0 / 3.0);
             if j.is_nan() || j <= 0.0 {
-                return Err(err(format!("element {e} is degenerate (zero area)")));
+                return Err(err(format!(
+                    "{} is degenerate (zero area)",
+                    self.element_label(e)
+                )));
             }
         }
         for (&(a, b), &(m, e)) in &edges {
             match edges.get(&(b, a)) {
                 None => {
                     return Err(err(format!(
-                        "the mesh is not closed: edge {a}–{b} of element {e} has no neighbour"
+                        "the mesh is not closed: the edge from {} to {} of {} has no neighbour",
+                        self.node_label(a),
+                        self.node_label(b),
+                        self.element_label(e)
                     )))
                 }
-                Some(&(m2, _)) if m2 != m => {
-                    return Err(err(format!(
-                        "edge {a}–{b}: elements disagree on its midpoint node ({m} and {m2})"
-                    )))
-                }
+                Some(&(m2, _)) if m2 != m => return Err(err(format!(
+                    "the edge from {} to {}: elements disagree on its midpoint node ({} and {})",
+                    self.node_label(a),
+                    self.node_label(b),
+                    self.node_label(m),
+                    self.node_label(m2)
+                ))),
                 _ => {}
             }
         }
         if let Some(i) = used.iter().position(|u| !u) {
-            return Err(err(format!("node {i} belongs to no element")));
+            return Err(err(format!("{} belongs to no element", self.node_label(i))));
         }
         Ok(())
     }
@@ -239,6 +274,8 @@ impl Mesh {
         Mesh {
             nodes: self.nodes.iter().map(|&p| f(p)).collect(),
             elements: self.elements.clone(),
+            node_tags: self.node_tags.clone(),
+            element_tags: self.element_tags.clone(),
         }
     }
 }
@@ -265,7 +302,11 @@ pub(crate) fn quadratic_from_triangles(
         }
         elements.push(el);
     }
-    Mesh { nodes, elements }
+    Mesh {
+        nodes,
+        elements,
+        ..Default::default()
+    }
 }
 
 #[cfg(test)]

@@ -268,7 +268,20 @@ pub fn parse(
             ));
         }
         let dist = (positions[ends[1]] - positions[ends[0]]).length();
-        let l0 = lt.f64(line, row, "rest_length0")?.unwrap_or(dist);
+        let given_l0 = lt.f64(line, row, "rest_length0")?;
+        if given_l0.is_none() && !(dist.is_finite() && dist > 0.0) {
+            // The rest length defaults to the distance, which the coordinates make unusable:
+            // say so of the coordinates, not of a column the user never wrote.
+            return Err(lerr(
+                line,
+                format!(
+                    "nodes {} and {} are {dist} μm apart (their coordinates in {nodes_name}): the link's rest length, their distance, must be a finite positive length",
+                    lt.id(line, row, "i")?,
+                    lt.id(line, row, "j")?
+                ),
+            ));
+        }
+        let l0 = given_l0.unwrap_or(dist);
         let l = lt.f64(line, row, "rest_length")?.unwrap_or(l0);
         for (name, v) in [("rest_length0", l0), ("rest_length", l)] {
             if !(v.is_finite() && v > 0.0) {

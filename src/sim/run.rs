@@ -537,6 +537,7 @@ fn snapshot(sim: &Simulation, d: &mut Driver, t: f64, y: &[f64]) -> Result<()> {
     let mesh = crate::mesh::Mesh {
         nodes: sim.swimmer_nodes_lab_at(y),
         elements: model.surface.mesh.elements.clone(),
+        ..Default::default()
     };
     let traction: Vec<DVec3> = sim.dynamics.last.traction.iter().map(|&f| rf * f).collect();
     let mut g = vtk::mesh_grid(&mesh, "swimnet swimmer");
