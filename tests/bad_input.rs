@@ -566,3 +566,24 @@ fn huge_coordinates_are_blamed_on_the_coordinates() {
         "{err}"
     );
 }
+
+#[test]
+fn a_file_node_inside_the_body_is_named_by_its_id_and_line() {
+    let d = common::tempdir();
+    let cfg = network_config(
+        d.path(),
+        "id,x,y,z,anchored\n7,3,0,0,0\n# a comment line\n42,0.3,0,0,0\n",
+        "i,j,stiffness,viscosity\n7,42,25,inf\n",
+    );
+    let out = d.path().join("out");
+    fails_with(
+        &["run", &cfg, "--out", out.to_str().unwrap(), "-q"],
+        &[
+            "net.toml",
+            "node 42",
+            "nodes.csv, line 4",
+            "inside the body",
+        ],
+    );
+    assert!(!out.exists());
+}

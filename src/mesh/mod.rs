@@ -245,13 +245,15 @@ impl Mesh {
                         self.element_label(e)
                     )))
                 }
-                Some(&(m2, _)) if m2 != m => return Err(err(format!(
+                Some(&(m2, _)) if m2 != m => {
+                    return Err(err(format!(
                     "the edge from {} to {}: elements disagree on its midpoint node ({} and {})",
                     self.node_label(a),
                     self.node_label(b),
                     self.node_label(m),
                     self.node_label(m2)
-                ))),
+                )))
+                }
                 _ => {}
             }
         }

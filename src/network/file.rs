@@ -169,8 +169,14 @@ pub fn parse(
     let mut index: HashMap<u64, usize> = HashMap::new();
     let mut positions = Vec::with_capacity(nt.rows.len());
     let mut anchored = Vec::with_capacity(nt.rows.len());
+    let mut origin = super::NodeOrigin {
+        file: nodes_name.into(),
+        ..Default::default()
+    };
     for (line, row) in &nt.rows {
         let id = nt.id(*line, row, "id")?;
+        origin.ids.push(id);
+        origin.lines.push(*line);
         let mut p = DVec3::ZERO;
         for (k, c) in ["x", "y", "z"].iter().enumerate() {
             let v = nt.f64(*line, row, c)?.expect("required column");
@@ -301,7 +307,9 @@ pub fn parse(
             .intact
             .push(lt.flag(line, row, "intact")?.unwrap_or(true));
     }
-    Ok(Network::new(positions, anchored, links))
+    let mut net = Network::new(positions, anchored, links);
+    net.origin = Some(origin);
+    Ok(net)
 }
 
 /// Read a network from its two CSV files.

@@ -25,13 +25,34 @@ use crate::config::LoadedConfig;
 use crate::error::Result;
 
 /// A network: node positions, anchors and links with their properties.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default)]
 pub struct Network {
     /// y_i, μm.
     pub positions: Vec<DVec3>,
     pub anchored: Vec<bool>,
     pub links: Links,
     adjacency: Adjacency,
+    /// Where the nodes came from, when from a file (for messages); not part of the network.
+    pub origin: Option<NodeOrigin>,
+}
+
+/// The file a network's nodes were read from, and each node's id and line there.
+#[derive(Clone, Debug, Default)]
+pub struct NodeOrigin {
+    pub file: String,
+    pub ids: Vec<u64>,
+    pub lines: Vec<usize>,
+}
+
+impl PartialEq for Network {
+    /// Networks are equal when their nodes, anchors and links are; where they came from does
+    /// not matter.
+    fn eq(&self, other: &Self) -> bool {
+        self.positions == other.positions
+            && self.anchored == other.anchored
+            && self.links == other.links
+            && self.adjacency == other.adjacency
+    }
 }
 
 /// Links (i, j) with their own properties, structure-of-arrays.
@@ -118,6 +139,17 @@ impl Network {
             anchored,
             links,
             adjacency,
+            origin: None,
+        }
+    }
+
+    /// "node k" for a generated network; "node ID (FILE, line L)" for one read from a file.
+    pub fn node_label(&self, k: usize) -> String {
+        match &self.origin {
+            Some(o) if k < o.ids.len() => {
+                format!("node {} ({}, line {})", o.ids[k], o.file, o.lines[k])
+            }
+            _ => format!("node {k}"),
         }
     }
 

@@ -130,7 +130,8 @@ impl Simulation {
                 return Err(Error::Config {
                     file: cfg.source.clone(),
                     message: format!(
-                        "network node {k} at {p} lies inside the body at its start (radius {r_s} μm about start.position = {start})"
+                        "network {} at {p} lies inside the body at its start (radius {r_s} μm about start.position = {start})",
+                        network.node_label(k)
                     ),
                 });
             }
@@ -154,7 +155,8 @@ impl Simulation {
                     return Err(Error::Config {
                         file: cfg.source.clone(),
                         message: format!(
-                            "network node {k} at {p} lies inside the flagellum at its start ({d:.4} μm from its centreline, tube radius {radius} μm): move start.position or the network"
+                            "network {} at {p} lies inside the flagellum at its start ({d:.4} μm from its centreline, tube radius {radius} μm): move start.position or the network",
+                            network.node_label(k)
                         ),
                     });
                 }
@@ -353,9 +355,10 @@ impl Simulation {
         let r_s = self.dynamics.repulsion.body_radius;
         let delta = self.dynamics.repulsion.decay_length;
         Err(Error::Solve(format!(
-            "network node {k} entered the body at t = {:.6e} s (distance {:.6} μm from the \
+            "network {} entered the body at t = {:.6e} s (distance {:.6} μm from the \
              centre, R_S = {r_s} μm: {:.3e} μm = {:.2} δ deep, beyond network.contact.stop_depth \
              = {} δ): the contact has failed; tighten run.ode tolerances or check the network",
+            self.dynamics.network.node_label(k),
             self.t,
             p.distance,
             p.depth,
