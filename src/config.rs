@@ -209,6 +209,10 @@ pub struct NetworkConfig {
     pub dissolution_distance: f64,
     /// How deep a node may go into the body (SPEC §5: a soft contact).
     pub contact: ContactConfig,
+    /// Which node velocities the anchoring forces enter: "all" (the consistent reading, the
+    /// default) or "anchors_and_swimmer" (the paper's equation (13) as printed: free nodes do
+    /// not feel the anchors' flow). SPEC §2; docs/model.md.
+    pub anchor_flow: crate::solve::AnchorFlow,
 }
 
 /// Limits on the penetration of free nodes into the body, in units of the repulsion's decay
@@ -251,6 +255,7 @@ impl Default for NetworkConfig {
             dissolution: false,
             dissolution_distance: 0.2,
             contact: ContactConfig::default(),
+            anchor_flow: crate::solve::AnchorFlow::All,
         }
     }
 }

@@ -587,3 +587,13 @@ fn a_file_node_inside_the_body_is_named_by_its_id_and_line() {
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn an_unknown_anchor_flow_reading_is_named() {
+    let d = common::tempdir();
+    let cfg = write(d.path(), "af.toml", "[network]\nanchor_flow = \"some\"\n");
+    fails_with(
+        &["network", &cfg],
+        &["af.toml", "anchor_flow", "all", "anchors_and_swimmer"],
+    );
+}

@@ -436,3 +436,53 @@ fn a_node_entering_the_body_stops_the_run_with_a_diagnosis() {
         "{e}"
     );
 }
+
+/// The regularized Stokeslet of SPEC §2, written out here independently of the library.
+fn stokeslet(d: DVec3, f: DVec3, eps: f64, mu: f64) -> DVec3 {
+    let r2 = d.length_squared();
+    (f * (r2 + 2.0 * eps * eps) + d * f.dot(d))
+        / (8.0 * std::f64::consts::PI * mu * (r2 + eps * eps).powf(1.5))
+}
+
+#[test]
+fn the_printed_reading_of_equation_13_leaves_free_nodes_without_the_anchors_flow() {
+    use swimnet::solve::AnchorFlow;
+    let c = mid_traverse(25.0);
+    let model = coarse_model();
+    let mut all = system(model.clone(), &c.net);
+    let mut printed = system(model, &c.net);
+    printed.anchor_flow = AnchorFlow::AnchorsAndSwimmer;
+    let a = fast(&mut all, &c);
+    let p = fast(&mut printed, &c);
+    // The fast solve equals the brute force in this reading too.
+    let (d, residual) = printed
+        .solve_dense(&CpuEvaluator::default(), &instant(&c))
+        .unwrap();
+    assert_agree(&p, &d, 1e-9);
+    // The swimmer's and the anchors' equations are those of the consistent reading: the same
+    // rigid motion, tractions and anchor forces, and the anchors exactly at rest.
+    assert!((a.velocity - p.velocity).length() <= 1e-12 * a.velocity.length());
+    assert!((a.motor_rate - p.motor_rate).abs() <= 1e-12 * a.motor_rate.abs());
+    assert!(max_diff(&a.anchor_force, &p.anchor_force) <= 1e-12 * max_norm(&a.anchor_force));
+    assert!(residual <= 1e-9 * d.velocity.length());
+    for &k in &printed.anchors {
+        assert_eq!(p.node_velocity[k], DVec3::ZERO);
+    }
+    // Free nodes differ by exactly the anchors' regularized-Stokeslet flow.
+    let anchored: Vec<bool> = (0..c.pos.len()).map(|k| c.net.anchored[k]).collect();
+    let (mut worst, mut scale) = (0.0f64, 0.0f64);
+    for k in (0..c.pos.len()).filter(|&k| !anchored[k]) {
+        let flow: DVec3 = printed
+            .anchors
+            .iter()
+            .zip(&a.anchor_force)
+            .map(|(&m, &f)| stokeslet(c.pos[k] - c.pos[m], f, 0.0796, 1.0))
+            .sum();
+        let diff = a.node_velocity[k] - p.node_velocity[k];
+        worst = worst.max((diff - flow).length());
+        scale = scale.max(flow.length());
+    }
+    eprintln!("anchors' flow at free nodes up to {scale:.3e} μm/s; mismatch {worst:.3e}");
+    assert!(scale > 1e-3, "the anchors' flow must be felt: {scale}");
+    assert!(worst <= 1e-10 * scale, "{worst} of {scale}");
+}

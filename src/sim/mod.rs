@@ -175,6 +175,8 @@ impl Simulation {
             anchors.clone(),
             c.run.coupling,
         );
+        let mut system = system;
+        system.anchor_flow = c.network.anchor_flow;
         let key = geometry_key(&cfg);
         let reference = match cached {
             Some(r) if r.key == key => r,
@@ -192,8 +194,7 @@ impl Simulation {
             }
         };
         // The reduced basis of the coupling: anchors as seen from a swimmer that starts at
-        // the origin along its axis and travels at most 1.25·U_N·t_end.
-        let mut system = system;
+        // its start along its axis and travels at most 1.25·U_N·t_end.
         if let Some(reach) = AnchorReach::new(
             &anchor_pos,
             start,

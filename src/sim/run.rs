@@ -588,6 +588,7 @@ fn write_summary(sim: &Simulation, d: &Driver, status: &str, message: Option<&st
         "t_s": sim.t,
         "t_end_s": sim.cfg.config.run.t_end,
         "backend": sim.dynamics.eval.name(),
+        "anchor_flow": sim.cfg.config.network.anchor_flow,
         "precision": sim.dynamics.eval.precision(),
         "newtonian": sim.reference,
         "min_speed_norm": finite(m.min_speed_norm),

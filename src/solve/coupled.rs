@@ -51,6 +51,28 @@ impl Default for CoupledParams {
     }
 }
 
+/// Which node velocities the anchoring forces f_A enter (SPEC §2; docs/model.md gives the
+/// equations of each).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AnchorFlow {
+    /// f_A is a force on the fluid like any other: the swimmer, the anchors and every free
+    /// node feel its flow (the consistent reading, the default).
+    #[default]
+    All,
+    /// The paper's equation (13) as printed: the free nodes move with the flow of the
+    /// tractions and of g + f_R only; the swimmer's and the anchors' equations (10), (11) keep
+    /// f_A, so the anchors are still at rest and f_S, f_A, U, Ω are those of `all`.
+    AnchorsAndSwimmer,
+}
+
+impl AnchorFlow {
+    /// Whether free nodes feel the anchors' flow.
+    pub fn reaches_free_nodes(self) -> bool {
+        self == AnchorFlow::All
+    }
+}
+
 /// The configuration at one instant, in the lab frame.
 pub struct Instant<'a> {
     /// X.
@@ -175,6 +197,8 @@ pub struct CoupledSystem {
     /// The reduced basis of the anchors' fields (see [`CoupledSystem::build_anchor_basis`]).
     pub basis: Option<AnchorBasis>,
     pub stats: CouplingStats,
+    /// Which node velocities f_A enters.
+    pub anchor_flow: AnchorFlow,
     scratch: Scratch,
 }
 
@@ -256,6 +280,7 @@ impl CoupledSystem {
             velocity_scale,
             basis: None,
             stats: CouplingStats::default(),
+            anchor_flow: AnchorFlow::default(),
             scratch: Scratch::default(),
         }
     }
@@ -466,9 +491,12 @@ impl CoupledSystem {
         for (a, f) in anchor_force.iter_mut().zip(&sc.fa_sw) {
             *a = r * *f;
         }
-        // Velocities of all nodes: the swimmer's tractions plus all node forces (f_A included).
-        for (k, &a) in self.anchors.iter().enumerate() {
-            sc.force_sw[a] += sc.fa_sw[k];
+        // Velocities of the free nodes: the swimmer's tractions plus the node forces, f_A
+        // included unless the printed reading of the paper's equation (13) is asked for.
+        if self.anchor_flow.reaches_free_nodes() {
+            for (k, &a) in self.anchors.iter().enumerate() {
+                sc.force_sw[a] += sc.fa_sw[k];
+            }
         }
         // Only the free nodes: the anchors are at rest by construction.
         if sc.free.len() + na != n {
@@ -627,6 +655,19 @@ impl CoupledSystem {
             .iter()
             .map(|&a| node_velocity[a].length())
             .fold(0.0, f64::max);
+        if !self.anchor_flow.reaches_free_nodes() {
+            // The printed reading: free nodes without f_A (summed afresh, not subtracted).
+            let mut up = vec![DVec3::ZERO; n];
+            eval.point_velocities(
+                inst.positions,
+                inst.positions,
+                inst.node_force,
+                eps_n,
+                mu,
+                &mut up,
+            );
+            node_velocity = us.iter().zip(&up).map(|(a, b)| *a + *b).collect();
+        }
         for &a in &self.anchors {
             node_velocity[a] = DVec3::ZERO;
         }

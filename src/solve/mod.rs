@@ -4,4 +4,4 @@ pub mod basis;
 pub mod coupled;
 
 pub use basis::{AnchorBasis, AnchorReach};
-pub use coupled::{CoupledParams, CoupledSolution, CoupledSystem, Instant, WarmStart};
+pub use coupled::{AnchorFlow, CoupledParams, CoupledSolution, CoupledSystem, Instant, WarmStart};
