@@ -52,6 +52,8 @@ pub fn centre(y: &[f64]) -> DVec3 {
 #[derive(Default)]
 pub struct Work {
     pub pos: Vec<DVec3>,
+    /// A state-sized buffer (states from the continuous extension).
+    pub state: Vec<f64>,
     pub link_force: Vec<DVec3>,
     pub node_force: Vec<DVec3>,
     pub repulsion: Vec<DVec3>,

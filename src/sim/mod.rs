@@ -296,7 +296,8 @@ impl Simulation {
     fn cut_at_dissolution(&mut self, t0: f64, radius: f64) {
         let t1 = self.t;
         let n = self.dynamics.layout.nodes;
-        let mut state = vec![0.0; self.y.len()];
+        let mut state = std::mem::take(&mut self.dynamics.work.state);
+        state.resize(self.y.len(), 0.0);
         let mut pos = std::mem::take(&mut self.dynamics.work.pos);
         let integrator = &self.integrator;
         let hit = self.dynamics.network.first_meeting(
@@ -317,6 +318,7 @@ impl Simulation {
             },
         );
         self.dynamics.work.pos = pos;
+        self.dynamics.work.state = state;
         if let Some(te) = hit.filter(|&te| te < t1) {
             if self.integrator.interpolate(te, &mut self.y) {
                 self.t = te;
