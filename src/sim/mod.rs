@@ -82,6 +82,53 @@ pub fn geometry_key(cfg: &LoadedConfig) -> String {
     format!("{h:016x}")
 }
 
+/// The network at the swimmer's start (SPEC §4): no node inside the body, nor inside the
+/// generated flagellum (its tube: the points within d_f/2 of the centreline, swimmer frame).
+fn check_start(cfg: &LoadedConfig, network: &Network) -> Result<()> {
+    let c = &cfg.config;
+    let r_s = c.swimmer.body_radius;
+    let start = DVec3::from_array(c.start.position);
+    // No node may start inside the body.
+    for (k, p) in network.positions.iter().enumerate() {
+        if (*p - start).length() <= r_s {
+            return Err(Error::Config {
+                file: cfg.source.clone(),
+                message: format!(
+                    "network {} at {p} lies inside the body at its start (radius {r_s} μm about start.position = {start})",
+                    network.node_label(k)
+                ),
+            });
+        }
+    }
+    // Nor inside the (generated) flagellum: its tube is the set of points within d_f/2
+    // of the centreline, in the swimmer frame.
+    if c.mesh.flagellum_file.is_none() {
+        let line = crate::mesh::helix::Centreline::new(c.helix());
+        let radius = 0.5 * c.swimmer.flagellum_diameter;
+        let back = c.start.orientation().inverse();
+        let reach = c.swimmer.amplitude + radius;
+        let x_lo = -(r_s + c.swimmer.flagellum_diameter) - line.length_param() - radius;
+        let x_hi = -r_s;
+        for (k, p) in network.positions.iter().enumerate() {
+            let q = back * (*p - start);
+            if q.x < x_lo || q.x > x_hi || q.y.abs() > reach || q.z.abs() > reach {
+                continue;
+            }
+            let d = line.distance(q);
+            if d <= radius {
+                return Err(Error::Config {
+                    file: cfg.source.clone(),
+                    message: format!(
+                        "network {} at {p} lies inside the flagellum at its start ({d:.4} μm from its centreline, tube radius {radius} μm): move start.position or the network",
+                        network.node_label(k)
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Points per step at which the dissolution sphere's clearance is sampled before bisection.
 const DISSOLUTION_SAMPLES: usize = 4;
 
@@ -107,10 +154,11 @@ impl Simulation {
         let c = cfg.config.clone();
         // Before anything large is allocated: the sizes the config asks for must fit.
         resources::check(&resources::Sizes::from_config(&c), &cfg.source)?;
-        let eval = evaluator(&c.run.backend, &c.run.precision, &cfg.source)?;
-        let model = crate::swimmer::model(&cfg)?;
         let network = crate::network::from_config(&cfg)?
             .unwrap_or_else(|| Network::new(Vec::new(), Vec::new(), Links::default()));
+        check_start(&cfg, &network)?;
+        let eval = evaluator(&c.run.backend, &c.run.precision, &cfg.source)?;
+        let model = crate::swimmer::model(&cfg)?;
         // Again with what the files held.
         resources::check(
             &resources::Sizes {
@@ -124,44 +172,6 @@ impl Simulation {
         let r_s = c.swimmer.body_radius;
         let start = DVec3::from_array(c.start.position);
         let heading = DVec3::from_array(c.start.direction).normalize();
-        // No node may start inside the body.
-        for (k, p) in network.positions.iter().enumerate() {
-            if (*p - start).length() <= r_s {
-                return Err(Error::Config {
-                    file: cfg.source.clone(),
-                    message: format!(
-                        "network {} at {p} lies inside the body at its start (radius {r_s} μm about start.position = {start})",
-                        network.node_label(k)
-                    ),
-                });
-            }
-        }
-        // Nor inside the (generated) flagellum: its tube is the set of points within d_f/2
-        // of the centreline, in the swimmer frame.
-        if c.mesh.flagellum_file.is_none() {
-            let line = crate::mesh::helix::Centreline::new(c.helix());
-            let radius = 0.5 * c.swimmer.flagellum_diameter;
-            let back = c.start.orientation().inverse();
-            let reach = c.swimmer.amplitude + radius;
-            let x_lo = -(r_s + c.swimmer.flagellum_diameter) - line.length_param() - radius;
-            let x_hi = -r_s;
-            for (k, p) in network.positions.iter().enumerate() {
-                let q = back * (*p - start);
-                if q.x < x_lo || q.x > x_hi || q.y.abs() > reach || q.z.abs() > reach {
-                    continue;
-                }
-                let d = line.distance(q);
-                if d <= radius {
-                    return Err(Error::Config {
-                        file: cfg.source.clone(),
-                        message: format!(
-                            "network {} at {p} lies inside the flagellum at its start ({d:.4} μm from its centreline, tube radius {radius} μm): move start.position or the network",
-                            network.node_label(k)
-                        ),
-                    });
-                }
-            }
-        }
         let anchors: Vec<usize> = (0..network.node_count())
             .filter(|&k| network.anchored[k])
             .collect();
