@@ -226,6 +226,13 @@ fn write(dir: &std::path::Path, name: &str, text: &str) -> String {
     p.to_str().unwrap().to_string()
 }
 
+/// `swimnet run CFG --out DIR` is refused with the needles in its message and leaves no DIR.
+fn refused_run(dir: &std::path::Path, cfg: &str, needles: &[&str]) {
+    let out = dir.join("out");
+    fails_with(&["run", cfg, "--out", out.to_str().unwrap(), "-q"], needles);
+    assert!(!out.exists(), "a refused run leaves nothing behind");
+}
+
 fn succeeds(args: &[&str]) -> String {
     let out = swimnet(args);
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
@@ -246,12 +253,7 @@ fn a_config_too_large_for_memory_is_refused_before_allocating() {
         &["huge.toml", "memory", "network nodes", "GiB"],
     );
     let cfg = write(d.path(), "mesh.toml", "[mesh]\nbody_vertices = 100000000\n");
-    let out = d.path().join("out");
-    fails_with(
-        &["run", &cfg, "--out", out.to_str().unwrap(), "-q"],
-        &["mesh.toml", "memory", "swimmer nodes"],
-    );
-    assert!(!out.exists(), "a refused run leaves nothing behind");
+    refused_run(d.path(), &cfg, &["mesh.toml", "memory", "swimmer nodes"]);
 }
 
 #[test]
@@ -271,12 +273,11 @@ fn contradictory_run_settings_are_refused() {
         "rows.toml",
         &TINY.replace("output_interval = 0.001", "output_interval = 0.01"),
     );
-    let out = d.path().join("out");
-    fails_with(
-        &["run", &cfg, "--out", out.to_str().unwrap(), "-q"],
+    refused_run(
+        d.path(),
+        &cfg,
         &["rows.toml", "run.output_interval", "run.t_end"],
     );
-    assert!(!out.exists());
 }
 
 #[test]
@@ -332,33 +333,30 @@ fn network_config(dir: &std::path::Path, nodes: &str, links: &str) -> String {
     )
 }
 
+/// `swimnet network` on these CSV texts fails with the needles in its message.
+fn network_fails(nodes: &str, links: &str, needles: &[&str]) {
+    let d = common::tempdir();
+    let cfg = network_config(d.path(), nodes, links);
+    fails_with(&["network", &cfg], needles);
+}
+
 const NODES: &str = "id,x,y,z,anchored\n1,3,0,0,0\n2,4,0,0,0\n3,4,1,0,1\n";
 
 #[test]
 fn a_link_given_twice_is_named_with_both_lines() {
-    let d = common::tempdir();
     // (1, 2) and then (2, 1): the same link, which would double its stiffness.
-    let cfg = network_config(
-        d.path(),
+    network_fails(
         NODES,
         "i,j,stiffness,viscosity\n1,2,25,inf\n2,3,25,inf\n2,1,25,inf\n",
-    );
-    fails_with(
-        &["network", &cfg],
         &["links.csv", "line 4", "already given on line 2"],
     );
 }
 
 #[test]
 fn a_link_between_coincident_nodes_is_refused() {
-    let d = common::tempdir();
-    let cfg = network_config(
-        d.path(),
+    network_fails(
         "id,x,y,z,anchored\n1,3,0,0,0\n2,3,0,0,0\n",
         "i,j,stiffness,viscosity\n1,2,25,inf\n",
-    );
-    fails_with(
-        &["network", &cfg],
         &["links.csv", "line 2", "same position"],
     );
 }
@@ -401,12 +399,11 @@ fn a_node_inside_the_flagellum_at_the_start_is_refused() {
             h = 0.5 * s
         ),
     );
-    let out = d.path().join("out");
-    fails_with(
-        &["run", &cfg, "--out", out.to_str().unwrap(), "-q"],
+    refused_run(
+        d.path(),
+        &cfg,
         &["flag.toml", "inside the flagellum", "start.position"],
     );
-    assert!(!out.exists(), "a refused run leaves nothing behind");
 }
 
 #[test]
@@ -575,9 +572,9 @@ fn a_file_node_inside_the_body_is_named_by_its_id_and_line() {
         "id,x,y,z,anchored\n7,3,0,0,0\n# a comment line\n42,0.3,0,0,0\n",
         "i,j,stiffness,viscosity\n7,42,25,inf\n",
     );
-    let out = d.path().join("out");
-    fails_with(
-        &["run", &cfg, "--out", out.to_str().unwrap(), "-q"],
+    refused_run(
+        d.path(),
+        &cfg,
         &[
             "net.toml",
             "node 42",
@@ -585,7 +582,6 @@ fn a_file_node_inside_the_body_is_named_by_its_id_and_line() {
             "inside the body",
         ],
     );
-    assert!(!out.exists());
 }
 
 #[test]

@@ -222,8 +222,10 @@ pub fn parse(
     for (line, row) in &lt.rows {
         let line = *line;
         let mut ends = [0usize; 2];
+        let mut ids = [0u64; 2];
         for (k, c) in ["i", "j"].iter().enumerate() {
             let id = lt.id(line, row, c)?;
+            ids[k] = id;
             ends[k] = *index.get(&id).ok_or_else(|| {
                 lerr(
                     line,
@@ -232,10 +234,7 @@ pub fn parse(
             })?;
         }
         if ends[0] == ends[1] {
-            return Err(lerr(
-                line,
-                format!("link from node {} to itself", lt.id(line, row, "i")?),
-            ));
+            return Err(lerr(line, format!("link from node {} to itself", ids[0])));
         }
         let key = (ends[0].min(ends[1]), ends[0].max(ends[1]));
         if let Some(first) = seen.insert(key, line) {
@@ -243,8 +242,7 @@ pub fn parse(
                 line,
                 format!(
                     "the link between nodes {} and {} is already given on line {first}: each pair of nodes takes one link (a second would double its stiffness)",
-                    lt.id(line, row, "i")?,
-                    lt.id(line, row, "j")?
+                    ids[0], ids[1]
                 ),
             ));
         }
@@ -253,9 +251,7 @@ pub fn parse(
                 line,
                 format!(
                     "the link joins nodes {} and {}, which are at the same position {}: a link needs a direction",
-                    lt.id(line, row, "i")?,
-                    lt.id(line, row, "j")?,
-                    positions[ends[0]]
+                    ids[0], ids[1], positions[ends[0]]
                 ),
             ));
         }
@@ -282,8 +278,7 @@ pub fn parse(
                 line,
                 format!(
                     "nodes {} and {} are {dist} μm apart (their coordinates in {nodes_name}): the link's rest length, their distance, must be a finite positive length",
-                    lt.id(line, row, "i")?,
-                    lt.id(line, row, "j")?
+                    ids[0], ids[1]
                 ),
             ));
         }
