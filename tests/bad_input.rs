@@ -593,3 +593,40 @@ fn an_unknown_anchor_flow_reading_is_named() {
         &["af.toml", "anchor_flow", "all", "anchors_and_swimmer"],
     );
 }
+
+#[test]
+fn a_zero_start_direction_and_non_positive_contact_depths_are_named() {
+    let d = common::tempdir();
+    let cfg = write(
+        d.path(),
+        "dir.toml",
+        "[start]\ndirection = [0.0, 0.0, 0.0]\n",
+    );
+    fails_with(
+        &["network", &cfg],
+        &["dir.toml", "start.direction", "non-zero"],
+    );
+    let cfg = write(
+        d.path(),
+        "pos.toml",
+        "[start]\nposition = [0.0, nan, 0.0]\n",
+    );
+    fails_with(
+        &["network", &cfg],
+        &["pos.toml", "start.position", "finite"],
+    );
+    let cfg = write(
+        d.path(),
+        "depth.toml",
+        "[network.contact]\nstop_depth = 0.0\n",
+    );
+    fails_with(
+        &["network", &cfg],
+        &["depth.toml", "network.contact.stop_depth", "δ"],
+    );
+    let cfg = write(d.path(), "cap.toml", "[run.ode]\nstability_safety = 1.5\n");
+    fails_with(
+        &["network", &cfg],
+        &["cap.toml", "run.ode.stability_safety"],
+    );
+}
