@@ -133,6 +133,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "t_end_s": cfg.config.run.t_end,
         "state_dim": n,
         "rejected_per_rotation": rejected_per_rotation,
+        "projected_run_contact_s": contact.as_ref().map(|c| rotations * c.wall_s),
         "stiffness_per_s": free_stiffness,
         "contact": contact.as_ref().map(|c| serde_json::json!({
             "node": c.node,
@@ -180,10 +181,15 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             None => println!("  in contact: no free network node to press on the body"),
         }
         println!(
-            "  projected run to t = {} s         {:.0} s ({:.1} min)",
+            "  projected run to t = {} s         {:.0} s ({:.1} min) swimming free; {} in contact throughout",
             cfg.config.run.t_end,
             projected,
-            projected / 60.0
+            projected / 60.0,
+            contact.as_ref().map_or("—".to_string(), |c| format!(
+                "{:.0} s ({:.1} min)",
+                rotations * c.wall_s,
+                rotations * c.wall_s / 60.0
+            ))
         );
     }
     Ok(())
