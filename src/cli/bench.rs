@@ -239,10 +239,7 @@ fn in_contact(
     let s = c.network.spacing_or_default(r_s);
     let target = DVec3::new(lo.x + 2.0 * s, 0.0, 0.0);
     let net = &sim.dynamics.network;
-    let node_at = |y: &[f64], k: usize| {
-        let o = Layout::POS + 3 * k;
-        DVec3::new(y[o], y[o + 1], y[o + 2])
-    };
+    let node_at = swimnet::sim::dynamics::node_position;
     let Some(k) = (0..net.node_count())
         .filter(|&k| !net.anchored[k])
         .min_by(|&a, &b| {

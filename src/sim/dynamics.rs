@@ -48,6 +48,19 @@ pub fn centre(y: &[f64]) -> DVec3 {
     DVec3::new(y[0], y[1], y[2])
 }
 
+/// y_k, the position of network node k in a state.
+#[inline]
+pub fn node_position(y: &[f64], k: usize) -> DVec3 {
+    let o = Layout::POS + 3 * k;
+    DVec3::new(y[o], y[o + 1], y[o + 2])
+}
+
+/// The positions of the first `n` network nodes of a state into `out` (resized to n).
+pub fn node_positions(y: &[f64], n: usize, out: &mut Vec<DVec3>) {
+    out.clear();
+    out.extend((0..n).map(|k| node_position(y, k)));
+}
+
 /// Buffers reused by every evaluation.
 #[derive(Default)]
 pub struct Work {
@@ -109,8 +122,7 @@ impl Dynamics {
             if net.anchored[k] {
                 continue;
             }
-            let o = Layout::POS + 3 * k;
-            let d = (DVec3::new(y[o], y[o + 1], y[o + 2]) - x).length();
+            let d = (node_position(y, k) - x).length();
             if r_s - d > deepest.depth {
                 deepest = Penetration {
                     depth: r_s - d,
@@ -127,11 +139,7 @@ impl Dynamics {
     pub fn forces(&mut self, y: &[f64]) -> DVec3 {
         let n = self.layout.nodes;
         let w = &mut self.work;
-        w.pos.resize(n, DVec3::ZERO);
-        for (k, p) in w.pos.iter_mut().enumerate() {
-            let o = Layout::POS + 3 * k;
-            *p = DVec3::new(y[o], y[o + 1], y[o + 2]);
-        }
+        node_positions(y, n, &mut w.pos);
         let rest = &y[self.layout.rest()..self.layout.dim()];
         w.link_force.resize(self.layout.links, DVec3::ZERO);
         w.node_force.resize(n, DVec3::ZERO);

@@ -18,7 +18,9 @@ use crate::network::repulsion::Repulsion;
 use crate::network::{Links, Network};
 use crate::ode::{Dopri5, Rhs};
 use crate::solve::{AnchorReach, CoupledSolution, CoupledSystem};
-use dynamics::{centre, orientations, ContactLimits, Dynamics, Layout, Penetration, Work};
+use dynamics::{
+    centre, node_positions, orientations, ContactLimits, Dynamics, Layout, Penetration, Work,
+};
 use metrics::{MetricsSetup, MetricsState, NewtonianRef, Row, RowInput};
 
 /// The evaluator a config asks for: `cpu`; `gpu` (the best adapter there is, software
@@ -176,7 +178,7 @@ impl Simulation {
             .filter(|&k| network.anchored[k])
             .collect();
         let anchor_pos: Vec<DVec3> = anchors.iter().map(|&a| network.positions[a]).collect();
-        let system = CoupledSystem::new(
+        let mut system = CoupledSystem::new(
             model,
             eval.as_ref(),
             c.swimmer.motor_torque,
@@ -185,7 +187,6 @@ impl Simulation {
             anchors.clone(),
             c.run.coupling,
         );
-        let mut system = system;
         system.anchor_flow = c.network.anchor_flow;
         let key = geometry_key(&cfg);
         let reference = match cached {
@@ -319,11 +320,7 @@ impl Simulation {
             |t, pos| {
                 let ok = integrator.interpolate(t, &mut state);
                 debug_assert!(ok, "t lies in the step just taken");
-                pos.resize(n, DVec3::ZERO);
-                for (k, p) in pos.iter_mut().enumerate() {
-                    let o = Layout::POS + 3 * k;
-                    *p = DVec3::new(state[o], state[o + 1], state[o + 2]);
-                }
+                node_positions(&state, n, pos);
                 centre(&state)
             },
         );
@@ -346,11 +343,7 @@ impl Simulation {
         let x = centre(&self.y);
         let n = self.dynamics.layout.nodes;
         let pos = &mut self.dynamics.work.pos;
-        pos.resize(n, DVec3::ZERO);
-        for (k, p) in pos.iter_mut().enumerate() {
-            let o = Layout::POS + 3 * k;
-            *p = DVec3::new(self.y[o], self.y[o + 1], self.y[o + 2]);
-        }
+        node_positions(&self.y, n, pos);
         let destroyed = self.dynamics.network.dissolve(pos, x, radius);
         if destroyed > 0 {
             self.integrator.restart();
@@ -433,12 +426,8 @@ impl Simulation {
         };
         let d = &self.dynamics;
         let n = d.layout.nodes;
-        let pos: Vec<DVec3> = (0..n)
-            .map(|k| {
-                let o = Layout::POS + 3 * k;
-                DVec3::new(y[o], y[o + 1], y[o + 2])
-            })
-            .collect();
+        let mut pos = Vec::with_capacity(n);
+        node_positions(y, n, &mut pos);
         let rest = &y[d.layout.rest()..];
         let pe = d.network.potential_energy(&pos, rest);
         let penetration = d.penetration(y);

@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::checkpoint::Checkpoint;
-use super::dynamics::{orientations, Layout};
+use super::dynamics::{node_positions, orientations};
 use super::metrics::{NewtonianRef, Row, HEADER};
 use super::Simulation;
 use crate::config::{Config, LoadedConfig};
@@ -555,12 +555,8 @@ fn snapshot(sim: &Simulation, d: &mut Driver, t: f64, y: &[f64]) -> Result<()> {
     let net = &sim.dynamics.network;
     let nw = format!("vtk/network_{k:05}.vtu");
     let n = net.node_count();
-    let pos: Vec<DVec3> = (0..n)
-        .map(|i| {
-            let o = Layout::POS + 3 * i;
-            DVec3::new(y[o], y[o + 1], y[o + 2])
-        })
-        .collect();
+    let mut pos = Vec::with_capacity(n);
+    node_positions(y, n, &mut pos);
     let rest = y[sim.dynamics.layout.rest()..].to_vec();
     crate::network::vtk::grid(net, &pos, &rest).write_vtu(&d.dir.join(&nw))?;
     d.snapshots.push((t, format!("{k:05}")));
