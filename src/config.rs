@@ -302,7 +302,7 @@ impl LoadedConfig {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         if Self::sets_nothing(&text) {
             eprintln!(
-                "swimnet: {} sets nothing: every value is the default (configs/paper.toml), the paper's full case at full resolution",
+                "swimnet: {} sets nothing: every value is the built-in default, the paper's full case at full resolution (configs/paper.toml, but with network.anchor_flow = \"all\", the consistent reading)",
                 path.display()
             );
         }

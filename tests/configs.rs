@@ -1,7 +1,16 @@
-//! The shipped configs load, and configs/paper.toml states exactly the built-in defaults.
+//! The shipped configs load; configs/paper.toml states exactly the built-in defaults except the
+//! reading of the paper's equation (13), which the paper's configs take as printed.
 
 use std::path::PathBuf;
 use swimnet::config::{Config, LoadedConfig};
+use swimnet::solve::AnchorFlow;
+
+/// The built-in defaults with the paper's equation (13) as printed: what configs/paper.toml says.
+fn paper_defaults() -> Config {
+    let mut c = Config::default();
+    c.network.anchor_flow = AnchorFlow::AnchorsAndSwimmer;
+    c
+}
 
 fn configs() -> Vec<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs");
@@ -31,10 +40,12 @@ fn every_shipped_config_loads_and_builds_its_network() {
 }
 
 #[test]
-fn paper_config_is_the_default() {
+fn paper_config_is_the_default_but_for_the_printed_equation_13() {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/paper.toml");
     let cfg = LoadedConfig::from_file(&p).unwrap();
-    assert_eq!(cfg.config, Config::default());
+    assert_eq!(cfg.config, paper_defaults());
+    // A config that does not choose gets the consistent reading.
+    assert_eq!(Config::default().network.anchor_flow, AnchorFlow::All);
 }
 
 #[test]
@@ -61,11 +72,18 @@ fn paper_cases_differ_only_in_the_network_law() {
             (e, eta, diss),
             "{name}"
         );
+        assert_eq!(
+            c.network.anchor_flow,
+            AnchorFlow::AnchorsAndSwimmer,
+            "{name} must use the paper's equation (13) as printed"
+        );
         let mut d = c.clone();
-        d.network = Config::default().network;
+        d.network.stiffness = 25.0;
+        d.network.viscosity = f64::INFINITY;
+        d.network.dissolution = false;
         assert_eq!(
             d,
-            Config::default(),
+            paper_defaults(),
             "{name} changes more than the network law"
         );
     }
