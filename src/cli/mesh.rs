@@ -21,12 +21,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let (body, flag) = swimnet::swimmer::meshes(&cfg)?;
     let mut mesh = body.clone();
     mesh.append(&flag);
-    let mut grid = vtk::mesh_grid(&mesh, "swimnet swimmer");
-    let part: Vec<f64> = (0..mesh.elements.len())
-        .map(|e| if e < body.elements.len() { 0.0 } else { 1.0 })
-        .collect();
-    grid.cell_data.push(vtk::Field::Scalar("part", part));
-    grid.write(&a.vtk)?;
+    vtk::swimmer_grid(&mesh, body.elements.len()).write(&a.vtk)?;
     println!(
         "wrote {} ({} nodes, {} elements: body {} / {}, flagellum {} / {})",
         a.vtk.display(),

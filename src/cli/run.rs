@@ -86,9 +86,9 @@ pub fn demo() -> swimnet::Result<()> {
 }
 
 fn report(dir: &std::path::Path) {
-    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap_or_default();
     println!("results in {}/: timeseries.csv, summary.json, swimmer.pvd and network.pvd (ParaView), run.log", dir.display());
-    if let Ok(v) = serde_json::from_str::<serde_json::Value>(&summary) {
+    if let Ok(s) = swimnet::output::RunDir::open(dir).and_then(|r| r.summary()) {
+        let v = serde_json::to_value(&s).unwrap_or_default();
         println!(
             "  status {}, t = {} s, mean speed {} × Newtonian, min {} / max {}, links destroyed {}, broke free at {}",
             v["status"], v["t_s"], v["mean_speed_norm"], v["min_speed_norm"], v["max_speed_norm"], v["links_destroyed"], v["break_free_time_s"]

@@ -172,7 +172,15 @@ pub fn mesh_grid<'a>(mesh: &'a Mesh, title: &'a str) -> Grid<'a> {
     }
 }
 
-/// Write a mesh to a VTK file.
-pub fn write_mesh(mesh: &Mesh, path: &Path) -> Result<()> {
-    mesh_grid(mesh, "swimnet mesh").write(path)
+/// The swimmer's grid: body and flagellum in one mesh (the body's elements first), with the
+/// cell data `part` (0 body, 1 flagellum).
+pub fn swimmer_grid(mesh: &Mesh, n_body_elements: usize) -> Grid<'_> {
+    let mut g = mesh_grid(mesh, "swimnet swimmer");
+    g.cell_data.push(Field::Scalar(
+        "part",
+        (0..mesh.elements.len())
+            .map(|e| if e < n_body_elements { 0.0 } else { 1.0 })
+            .collect(),
+    ));
+    g
 }

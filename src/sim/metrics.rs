@@ -33,7 +33,7 @@ pub enum Location {
     Exited = 4,
 }
 
-/// One row of the time series.
+/// One row of the time series (its columns: `output::timeseries::COLUMNS`).
 #[derive(Clone, Debug, Default)]
 pub struct Row {
     pub t: f64,
@@ -61,56 +61,6 @@ pub struct Row {
     pub exited: bool,
     pub location: u8,
     pub coupling_iterations: usize,
-}
-
-pub const HEADER: &str = "t_s,x_um,y_um,z_um,qw,qx,qy,qz,yaw_rad,pitch_rad,roll_rad,theta_f_rad,\
-u_x_um_s,u_y_um_s,u_z_um_s,omega_bx_rad_s,omega_by_rad_s,omega_bz_rad_s,omega_f_rad_s,speed_um_s,\
-speed_avg_um_s,motor_hz_avg,efficiency,speed_norm,motor_norm,efficiency_norm,pe_fN_um,\
-max_stretch,penetration_um,links_destroyed,body_in,flagellum_in,exited,location,coupling_iterations";
-
-impl Row {
-    pub fn csv(&self) -> String {
-        let f = |v: f64| format!("{v:.10e}");
-        let b = |v: bool| if v { "1" } else { "0" };
-        [
-            f(self.t),
-            f(self.x.x),
-            f(self.x.y),
-            f(self.x.z),
-            f(self.q[3]),
-            f(self.q[0]),
-            f(self.q[1]),
-            f(self.q[2]),
-            f(self.euler_zyx[0]),
-            f(self.euler_zyx[1]),
-            f(self.euler_zyx[2]),
-            f(self.theta_f),
-            f(self.u.x),
-            f(self.u.y),
-            f(self.u.z),
-            f(self.omega_b.x),
-            f(self.omega_b.y),
-            f(self.omega_b.z),
-            f(self.omega_f),
-            f(self.speed),
-            f(self.speed_avg),
-            f(self.motor_hz_avg),
-            f(self.efficiency),
-            f(self.speed_norm),
-            f(self.motor_norm),
-            f(self.efficiency_norm),
-            f(self.pe),
-            f(self.max_stretch),
-            f(self.penetration),
-            self.links_destroyed.to_string(),
-            b(self.body_in).into(),
-            b(self.flagellum_in).into(),
-            b(self.exited).into(),
-            self.location.to_string(),
-            self.coupling_iterations.to_string(),
-        ]
-        .join(",")
-    }
 }
 
 /// The evolving part of the metrics (saved in checkpoints).

@@ -1,7 +1,6 @@
 //! The coupled simulation (SPEC §9–10): state, right-hand side, run loop, metrics,
 //! checkpoints.
 
-pub mod checkpoint;
 pub mod dynamics;
 pub mod metrics;
 pub mod resources;
@@ -76,12 +75,7 @@ pub fn geometry_key(cfg: &LoadedConfig) -> String {
         toml::to_string(&c.mesh).unwrap_or_default(),
         toml::to_string(&c.quadrature).unwrap_or_default()
     );
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    format!("{h:016x}")
+    format!("{:016x}", crate::output::fnv1a(text.as_bytes()))
 }
 
 /// The network at the swimmer's start (SPEC §4): no node inside the body, nor inside the

@@ -6,7 +6,8 @@
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-use super::metrics::MetricsState;
+use super::fnv1a;
+use crate::sim::metrics::MetricsState;
 use crate::error::{Error, Result};
 use crate::ode::Dopri5State;
 
@@ -34,15 +35,6 @@ pub struct Checkpoint {
     /// (t, file) of the snapshots written so far.
     pub snapshots: Vec<(f64, String)>,
     pub wall_seconds: f64,
-}
-
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= *b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
 }
 
 impl Checkpoint {
@@ -89,7 +81,7 @@ impl Checkpoint {
     }
 
     pub fn write(&self, path: &Path) -> Result<()> {
-        crate::output::write_atomic(path, &self.to_bytes())
+        super::write_atomic(path, &self.to_bytes())
     }
 
     pub fn read(path: &Path) -> Result<Self> {

@@ -1,0 +1,110 @@
+//! Snapshots for ParaView: `vtk/swimmer_NNNNN.vtu` and `vtk/network_NNNNN.vtu` at chosen times,
+//! indexed by `swimmer.pvd` and `network.pvd` (collections with the time of each file), which
+//! are rewritten (atomically) after every snapshot.
+
+use std::path::Path;
+
+use super::{io, write_atomic};
+use crate::error::{Error, Result};
+use crate::mesh::vtk::Grid;
+
+/// The two series of snapshot files.
+const SERIES: [&str; 2] = ["swimmer", "network"];
+
+/// The snapshots of a run: (t, id) of each, id the five-digit number in the file names.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Snapshots {
+    pub list: Vec<(f64, String)>,
+}
+
+impl Snapshots {
+    /// Write the snapshot at `t` of swimmer and network into `dir` and index it.
+    pub fn write(&mut self, dir: &Path, t: f64, swimmer: &Grid, network: &Grid) -> Result<()> {
+        let id = format!("{:05}", self.list.len());
+        swimmer.write_vtu(&dir.join(Self::file(SERIES[0], &id)))?;
+        network.write_vtu(&dir.join(Self::file(SERIES[1], &id)))?;
+        self.list.push((t, id));
+        for prefix in SERIES {
+            write_atomic(&dir.join(format!("{prefix}.pvd")), self.pvd(prefix).as_bytes())?;
+        }
+        Ok(())
+    }
+
+    /// The file of one snapshot, relative to the run folder.
+    pub fn file(prefix: &str, id: &str) -> String {
+        format!("vtk/{prefix}_{id}.vtu")
+    }
+
+    /// The collection file of one series.
+    pub fn pvd(&self, prefix: &str) -> String {
+        let mut s = String::from(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n<Collection>\n",
+        );
+        for (t, id) in &self.list {
+            s += &format!(
+                "<DataSet timestep=\"{t:.9e}\" part=\"0\" file=\"{}\"/>\n",
+                Self::file(prefix, id)
+            );
+        }
+        s += "</Collection>\n</VTKFile>\n";
+        s
+    }
+
+    /// The snapshots of the run in `dir`, from its swimmer.pvd (none when there is no file).
+    pub fn read(dir: &Path) -> Result<Self> {
+        let path = dir.join("swimmer.pvd");
+        if !path.exists() {
+            return Ok(Snapshots::default());
+        }
+        let text = io(&path, std::fs::read_to_string(&path))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    fn parse(text: &str, name: &str) -> Result<Self> {
+        let bad = |m: String| Error::Config {
+            file: name.into(),
+            message: m,
+        };
+        let attr = |line: &str, key: &str| -> Option<String> {
+            let start = line.find(&format!("{key}=\""))? + key.len() + 2;
+            let len = line[start..].find('"')?;
+            Some(line[start..start + len].to_string())
+        };
+        let mut list = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            if !line.trim_start().starts_with("<DataSet") {
+                continue;
+            }
+            let t = attr(line, "timestep")
+                .and_then(|v| v.parse::<f64>().ok())
+                .ok_or_else(|| bad(format!("line {}: a DataSet without a timestep", i + 1)))?;
+            let file = attr(line, "file")
+                .ok_or_else(|| bad(format!("line {}: a DataSet without a file", i + 1)))?;
+            let id = file
+                .strip_prefix("vtk/swimmer_")
+                .and_then(|f| f.strip_suffix(".vtu"))
+                .ok_or_else(|| bad(format!("line {}: unexpected file {file:?}", i + 1)))?;
+            list.push((t, id.to_string()));
+        }
+        Ok(Snapshots { list })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_index_reads_back() {
+        let s = Snapshots {
+            list: vec![(0.0, "00000".into()), (0.05, "00001".into())],
+        };
+        let back = Snapshots::parse(&s.pvd("swimmer"), "swimmer.pvd").unwrap();
+        assert_eq!(back, s);
+        assert!(s.pvd("network").contains("file=\"vtk/network_00001.vtu\""));
+        let e = Snapshots::parse("<DataSet part=\"0\" file=\"x\"/>\n", "s.pvd")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("s.pvd") && e.contains("timestep"), "{e}");
+    }
+}
