@@ -428,8 +428,10 @@ fn a_node_entering_the_body_stops_the_run_with_a_diagnosis() {
     let k = (0..sim.dynamics.network.node_count())
         .find(|&k| !sim.dynamics.network.anchored[k])
         .unwrap();
-    let o = 8 + 3 * k;
-    sim.y[o..o + 3].copy_from_slice(&[0.5 * RS, 0.0, 0.0]);
+    let layout = sim.dynamics.layout;
+    layout
+        .view_mut(&mut sim.y)
+        .set_node(k, DVec3::new(0.5 * RS, 0.0, 0.0));
     let e = sim.step(0.01).unwrap_err().to_string();
     assert!(
         e.contains(&format!("network node {k} entered the body")),

@@ -42,7 +42,9 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             .config
             .network
             .spacing_or_default(cfg.config.swimmer.body_radius);
-        sim.y[0] = lo.x + 1.5 * s;
+        let mut c = sim.dynamics.layout.view(&sim.y).centre();
+        c.x = lo.x + 1.5 * s;
+        sim.dynamics.layout.view_mut(&mut sim.y).set_centre(c);
     }
     let y_start = sim.y.clone();
     let n = sim.y.len();
@@ -61,9 +63,10 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     // Brute force: forces, then the whole dense system assembled and solved, then the rates.
     let t = Instant::now();
     let total = sim.dynamics.forces(&y);
-    let (_, rf) = swimnet::sim::dynamics::orientations(&y);
+    let state = sim.dynamics.layout.view(&y);
+    let (_, rf) = state.orientations();
     let inst = Inst {
-        centre: swimnet::sim::dynamics::centre(&y),
+        centre: state.centre(),
         rotation: rf,
         positions: &sim.dynamics.work.pos,
         node_force: &sim.dynamics.work.node_force,
@@ -76,7 +79,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let mut rates = vec![0.0; sim.dynamics.layout.links];
     sim.dynamics.network.rest_length_rates(
         &sim.dynamics.work.pos,
-        &y[sim.dynamics.layout.rest()..],
+        state.rest_lengths(),
         &mut rates,
     );
     let brute_ms = t.elapsed().as_secs_f64() * 1e3;
@@ -230,7 +233,6 @@ fn in_contact(
     period: f64,
 ) -> swimnet::Result<Option<Contact>> {
     use glam::DVec3;
-    use swimnet::sim::dynamics::Layout;
     let Some((lo, _)) = sim.network_box else {
         return Ok(None);
     };
@@ -239,7 +241,8 @@ fn in_contact(
     let s = c.network.spacing_or_default(r_s);
     let target = DVec3::new(lo.x + 2.0 * s, 0.0, 0.0);
     let net = &sim.dynamics.network;
-    let node_at = swimnet::sim::dynamics::node_position;
+    let layout = sim.dynamics.layout;
+    let node_at = |y: &[f64], k: usize| layout.view(y).node(k);
     let Some(k) = (0..net.node_count())
         .filter(|&k| !net.anchored[k])
         .min_by(|&a, &b| {
@@ -254,9 +257,11 @@ fn in_contact(
     let x = rest + DVec3::X * (0.3 * r_s);
     let pressed = x + DVec3::X * (r_s + 0.25 * sim.dynamics.repulsion.decay_length);
     sim.y.copy_from_slice(y_start);
-    sim.y[..3].copy_from_slice(&x.to_array());
-    let o = Layout::POS + 3 * k;
-    sim.y[o..o + 3].copy_from_slice(&pressed.to_array());
+    {
+        let mut s = layout.view_mut(&mut sim.y);
+        s.set_centre(x);
+        s.set_node(k, pressed);
+    }
     sim.t = 0.0;
     sim.integrator.state = Default::default();
     sim.metrics = swimnet::sim::metrics::MetricsState::new();

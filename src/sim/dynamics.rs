@@ -1,65 +1,14 @@
-//! The right-hand side of the time evolution (SPEC §9). State layout (all f64):
-//!
-//! ```text
-//! [0..3)   X, body centre (lab)
-//! [3..7)   q, body orientation, unit quaternion (x, y, z, w), body frame → lab
-//! [7]      θ_F, flagellar phase relative to the body (dθ_F/dt = Ω_F)
-//! [8..8+3n) node positions y_i
-//! [..+L)   current rest lengths ℓ of the links
-//! ```
-//!
-//! The flagellum's (swimmer frame's) orientation is R_F = R_B · R_x(−θ_F): the flagellum turns
-//! relative to the body with −Ω_F ê, ê = body x axis.
+//! The right-hand side of the time evolution (SPEC §9); the state's layout is in `state`.
 
-use glam::{DMat3, DQuat, DVec3};
+use glam::{DQuat, DVec3};
 
+use super::state::Layout;
 use crate::backend::Evaluator;
 use crate::error::{Error, Result};
 use crate::network::repulsion::Repulsion;
 use crate::network::Network;
 use crate::ode::Rhs;
 use crate::solve::{CoupledSolution, CoupledSystem, Instant, WarmStart};
-
-/// Offsets into the state vector.
-#[derive(Clone, Copy, Debug)]
-pub struct Layout {
-    pub nodes: usize,
-    pub links: usize,
-}
-
-impl Layout {
-    pub const POS: usize = 8;
-    pub fn rest(&self) -> usize {
-        Self::POS + 3 * self.nodes
-    }
-    pub fn dim(&self) -> usize {
-        self.rest() + self.links
-    }
-}
-
-/// Body orientation (normalized) and swimmer-frame rotation R_F from a state.
-pub fn orientations(y: &[f64]) -> (DQuat, DMat3) {
-    let q = DQuat::from_xyzw(y[3], y[4], y[5], y[6]).normalize();
-    let rf = DMat3::from_quat(q) * DMat3::from_rotation_x(-y[7]);
-    (q, rf)
-}
-
-pub fn centre(y: &[f64]) -> DVec3 {
-    DVec3::new(y[0], y[1], y[2])
-}
-
-/// y_k, the position of network node k in a state.
-#[inline]
-pub fn node_position(y: &[f64], k: usize) -> DVec3 {
-    let o = Layout::POS + 3 * k;
-    DVec3::new(y[o], y[o + 1], y[o + 2])
-}
-
-/// The positions of the first `n` network nodes of a state into `out` (resized to n).
-pub fn node_positions(y: &[f64], n: usize, out: &mut Vec<DVec3>) {
-    out.clear();
-    out.extend((0..n).map(|k| node_position(y, k)));
-}
 
 /// Buffers reused by every evaluation.
 #[derive(Default)]
@@ -114,7 +63,8 @@ impl Dynamics {
     /// The deepest penetration of a free node into the body at the state `y` (anchors never
     /// move and are not counted).
     pub fn penetration(&self, y: &[f64]) -> Penetration {
-        let x = centre(y);
+        let y = self.layout.view(y);
+        let x = y.centre();
         let r_s = self.repulsion.body_radius;
         let net = &self.network;
         let mut deepest = Penetration::default();
@@ -122,7 +72,7 @@ impl Dynamics {
             if net.anchored[k] {
                 continue;
             }
-            let d = (node_position(y, k) - x).length();
+            let d = (y.node(k) - x).length();
             if r_s - d > deepest.depth {
                 deepest = Penetration {
                     depth: r_s - d,
@@ -139,14 +89,15 @@ impl Dynamics {
     pub fn forces(&mut self, y: &[f64]) -> DVec3 {
         let n = self.layout.nodes;
         let w = &mut self.work;
-        node_positions(y, n, &mut w.pos);
-        let rest = &y[self.layout.rest()..self.layout.dim()];
+        let y = self.layout.view(y);
+        y.nodes_into(&mut w.pos);
+        let rest = y.rest_lengths();
         w.link_force.resize(self.layout.links, DVec3::ZERO);
         w.node_force.resize(n, DVec3::ZERO);
         w.repulsion.resize(n, DVec3::ZERO);
         self.network.link_forces(&w.pos, rest, &mut w.link_force);
         self.network.node_forces(&w.link_force, &mut w.node_force);
-        self.repulsion.centre = centre(y);
+        self.repulsion.centre = y.centre();
         let total =
             self.network
                 .repulsion(&w.pos, &w.link_force, &self.repulsion, &mut w.repulsion);
@@ -165,8 +116,9 @@ impl Rhs for Dynamics {
             )));
         }
         let total = self.forces(y);
-        let x = centre(y);
-        let (q, rf) = orientations(y);
+        let state = self.layout.view(y);
+        let x = state.centre();
+        let (q, rf) = state.orientations();
         let inst = Instant {
             centre: x,
             rotation: rf,
@@ -179,27 +131,20 @@ impl Rhs for Dynamics {
             .map_err(|e| Error::Solve(format!("at t = {t:.6e} s: {e}")))?;
         self.total_iterations += self.last.iterations as u64;
         let s = &self.last;
-        dy[0] = s.velocity.x;
-        dy[1] = s.velocity.y;
-        dy[2] = s.velocity.z;
+        let mut rate = self.layout.view_mut(dy);
+        rate.set_centre(s.velocity);
         // dq/dt = ½ (Ω, 0) ⊗ q
         let w = DQuat::from_xyzw(s.body_rate.x, s.body_rate.y, s.body_rate.z, 0.0);
-        let dq = (w * q) * 0.5;
-        dy[3] = dq.x;
-        dy[4] = dq.y;
-        dy[5] = dq.z;
-        dy[6] = dq.w;
-        dy[7] = s.motor_rate;
+        rate.set_orientation((w * q) * 0.5);
+        rate.set_phase(s.motor_rate);
         for (k, v) in s.node_velocity.iter().enumerate() {
-            let o = Layout::POS + 3 * k;
-            dy[o] = v.x;
-            dy[o + 1] = v.y;
-            dy[o + 2] = v.z;
+            rate.set_node(k, *v);
         }
-        let r0 = self.layout.rest();
-        let rates = &mut dy[r0..];
-        self.network
-            .rest_length_rates(&self.work.pos, &y[r0..], &mut rates[..self.layout.links]);
+        self.network.rest_length_rates(
+            &self.work.pos,
+            state.rest_lengths(),
+            rate.rest_lengths_mut(),
+        );
         if let Some(i) = dy.iter().position(|v| !v.is_finite()) {
             return Err(Error::Solve(format!(
                 "non-finite rate at t = {t:.6e} s (state component {i})"

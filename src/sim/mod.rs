@@ -5,6 +5,7 @@ pub mod dynamics;
 pub mod metrics;
 pub mod resources;
 pub mod run;
+pub mod state;
 
 use glam::DVec3;
 
@@ -17,9 +18,8 @@ use crate::network::repulsion::Repulsion;
 use crate::network::{Links, Network};
 use crate::ode::{Dopri5, Rhs};
 use crate::solve::{AnchorReach, CoupledSolution, CoupledSystem};
-use dynamics::{
-    centre, node_positions, orientations, ContactLimits, Dynamics, Layout, Penetration, Work,
-};
+use dynamics::{ContactLimits, Dynamics, Penetration, Work};
+use state::Layout;
 use metrics::{MetricsSetup, MetricsState, NewtonianRef, Row, RowInput};
 
 /// The evaluator a config asks for: `cpu`; `gpu` (the best adapter there is, software
@@ -213,12 +213,16 @@ impl Simulation {
             links: network.links.len(),
         };
         let mut y = vec![0.0; layout.dim()];
-        y[..3].copy_from_slice(&c.start.position);
-        y[3..7].copy_from_slice(&c.start.orientation().to_array()); // (x, y, z, w)
-        for (k, p) in network.positions.iter().enumerate() {
-            y[Layout::POS + 3 * k..Layout::POS + 3 * k + 3].copy_from_slice(&p.to_array());
+        {
+            let mut s = layout.view_mut(&mut y);
+            s.set_centre(start);
+            s.set_orientation(c.start.orientation());
+            for (k, p) in network.positions.iter().enumerate() {
+                s.set_node(k, *p);
+            }
+            s.rest_lengths_mut()
+                .copy_from_slice(&network.links.rest_length);
         }
-        y[layout.rest()..].copy_from_slice(&network.links.rest_length);
         let network_box = (network.node_count() > 0).then(|| network.bbox());
         let dissolution_radius = c
             .network
@@ -300,7 +304,7 @@ impl Simulation {
     /// the first sign change bisected, so which links go does not depend on where steps end.
     fn cut_at_dissolution(&mut self, t0: f64, radius: f64) {
         let t1 = self.t;
-        let n = self.dynamics.layout.nodes;
+        let layout = self.dynamics.layout;
         let mut state = std::mem::take(&mut self.dynamics.work.state);
         state.resize(self.y.len(), 0.0);
         let mut pos = std::mem::take(&mut self.dynamics.work.pos);
@@ -314,8 +318,9 @@ impl Simulation {
             |t, pos| {
                 let ok = integrator.interpolate(t, &mut state);
                 debug_assert!(ok, "t lies in the step just taken");
-                node_positions(&state, n, pos);
-                centre(&state)
+                let s = layout.view(&state);
+                s.nodes_into(pos);
+                s.centre()
             },
         );
         self.dynamics.work.pos = pos;
@@ -334,10 +339,10 @@ impl Simulation {
         let Some(radius) = self.dissolution_radius else {
             return 0;
         };
-        let x = centre(&self.y);
-        let n = self.dynamics.layout.nodes;
+        let y = self.dynamics.layout.view(&self.y);
+        let x = y.centre();
         let pos = &mut self.dynamics.work.pos;
-        node_positions(&self.y, n, pos);
+        y.nodes_into(pos);
         let destroyed = self.dynamics.network.dissolve(pos, x, radius);
         if destroyed > 0 {
             self.integrator.restart();
@@ -369,8 +374,9 @@ impl Simulation {
 
     /// Swimmer nodes in the lab frame for the state `y` (body first, then flagellum).
     pub fn swimmer_nodes_lab_at(&self, y: &[f64]) -> Vec<DVec3> {
-        let (_, rf) = orientations(y);
-        let x = centre(y);
+        let y = self.dynamics.layout.view(y);
+        let (_, rf) = y.orientations();
+        let x = y.centre();
         self.dynamics
             .system
             .model
@@ -407,9 +413,10 @@ impl Simulation {
     /// The row for the state `y` at `t`, with the latest solution (which must be the one at
     /// that state).
     pub fn row_for(&mut self, t: f64, y: &[f64]) -> Row {
-        let (q, _) = orientations(y);
-        let x = centre(y);
         let lab = self.swimmer_nodes_lab_at(y);
+        let state = self.dynamics.layout.view(y);
+        let (q, _) = state.orientations();
+        let x = state.centre();
         let nb = self.dynamics.system.model.n_body_nodes;
         let r_s = self.dynamics.repulsion.body_radius;
         let aabb = |pts: &[DVec3]| {
@@ -419,10 +426,9 @@ impl Simulation {
             )
         };
         let d = &self.dynamics;
-        let n = d.layout.nodes;
-        let mut pos = Vec::with_capacity(n);
-        node_positions(y, n, &mut pos);
-        let rest = &y[d.layout.rest()..];
+        let mut pos = Vec::with_capacity(d.layout.nodes);
+        state.nodes_into(&mut pos);
+        let rest = state.rest_lengths();
         let pe = d.network.potential_energy(&pos, rest);
         let penetration = d.penetration(y);
         let max_stretch = d.network.max_relative_stretch(&pos);
@@ -430,7 +436,7 @@ impl Simulation {
             t,
             x,
             q,
-            theta_f: y[7],
+            theta_f: state.phase(),
             sol: &d.last,
             pe,
             max_stretch,

@@ -4,7 +4,6 @@ use glam::DVec3;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use super::dynamics::{node_positions, orientations};
 use super::metrics::Row;
 use super::Simulation;
 use crate::config::{Config, LoadedConfig};
@@ -328,7 +327,8 @@ fn checkpoint(sim: &Simulation, d: &mut Driver) -> Result<()> {
 /// VTK files of swimmer and network for the state `y` at `t` (the latest solution must be
 /// the one at that state: it gives the tractions).
 fn snapshot(sim: &Simulation, d: &mut Driver, t: f64, y: &[f64]) -> Result<()> {
-    let (_, rf) = orientations(y);
+    let state = sim.dynamics.layout.view(y);
+    let (_, rf) = state.orientations();
     let model = &sim.dynamics.system.model;
     let mesh = crate::mesh::Mesh {
         nodes: sim.swimmer_nodes_lab_at(y),
@@ -342,9 +342,8 @@ fn snapshot(sim: &Simulation, d: &mut Driver, t: f64, y: &[f64]) -> Result<()> {
     }
     let net = &sim.dynamics.network;
     let mut pos = Vec::with_capacity(net.node_count());
-    node_positions(y, net.node_count(), &mut pos);
-    let rest = y[sim.dynamics.layout.rest()..].to_vec();
-    let network = crate::network::vtk::grid(net, &pos, &rest);
+    state.nodes_into(&mut pos);
+    let network = crate::network::vtk::grid(net, &pos, state.rest_lengths());
     d.snapshots.write(d.run.path(), t, &swimmer, &network)
 }
 
@@ -356,7 +355,7 @@ fn write_summary(
 ) -> Result<()> {
     let m = &sim.metrics;
     let st = &sim.integrator.state;
-    let rotations = sim.y[7] / (2.0 * std::f64::consts::PI);
+    let rotations = sim.dynamics.layout.view(&sim.y).phase() / (2.0 * std::f64::consts::PI);
     let finite = |v: f64| v.is_finite().then_some(v);
     let per_rotation = |n: u64| (rotations > 0.0).then(|| n as f64 / rotations);
     Summary {
