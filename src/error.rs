@@ -32,6 +32,10 @@ pub enum Error {
     #[error("solve failed: {0}")]
     Solve(String),
 
+    /// The GPU could not be opened, was lost, or a transfer or wait on it failed.
+    #[error("GPU failure: {0}")]
+    Gpu(String),
+
     /// Reading or writing a file failed.
     #[error("{}: {source}", path.display())]
     Io {
@@ -50,6 +54,23 @@ fn fmt_file_line(file: &str, line: usize, message: &str) -> String {
 }
 
 impl Error {
+    /// The same error with `context` (where or when it happened) put before its message,
+    /// without wrapping it a second time ("solve failed: at t = …: the anchor forces …").
+    pub fn context(self, context: &str) -> Self {
+        match self {
+            Error::Solve(m) => Error::Solve(format!("{context}: {m}")),
+            Error::Gpu(m) => Error::Gpu(format!("{context}: {m}")),
+            Error::Config { file, message } => Error::Config {
+                file,
+                message: format!("{context}: {message}"),
+            },
+            Error::Invalid { name, message } => Error::Invalid {
+                name,
+                message: format!("{context}: {message}"),
+            },
+            other => other,
+        }
+    }
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),

@@ -13,7 +13,7 @@ use swimnet::network::repulsion::{default_decay_length, Repulsion};
 use swimnet::network::Network;
 use swimnet::sim::Simulation;
 use swimnet::solve::{
-    AnchorReach, CoupledParams, CoupledSolution, CoupledSystem, Instant, WarmStart,
+    AnchorReach, CoupledParams, CoupledSolution, CoupledSystem, CouplingStop, Instant, WarmStart,
 };
 
 const RS: f64 = 0.6204;
@@ -46,6 +46,7 @@ fn system(model: SwimmerModel, net: &Network) -> CoupledSystem {
         anchors,
         CoupledParams::default(),
     )
+    .unwrap()
 }
 
 /// A lattice around the swimmer in the middle of a traverse, deformed at random, with one
@@ -206,6 +207,29 @@ fn fast_solve_equals_brute_force_mid_traverse() {
     );
     assert_agree(&f, &d, 1e-9);
     assert!(residual <= 1e-9 * d.velocity.length());
+    // Why each of the two solves stopped is kept, in the solution and in the statistics.
+    assert!(matches!(
+        f.stop,
+        Some(CouplingStop::Converged | CouplingStop::Estimated | CouplingStop::RoundOff)
+    ));
+    let st = sys.stats;
+    assert_eq!(st.full, 2);
+    assert_eq!(st.converged + st.estimated + st.round_off, 2, "{st:?}");
+    assert_eq!((st.no_anchors, st.iteration_limit), (0, 0));
+    // One sweep too few: the solve fails, names the limit, and the statistics say so.
+    sys.params.max_iterations = 1;
+    let mut out = CoupledSolution::default();
+    let e = sys
+        .solve(
+            &CpuEvaluator::default(),
+            &instant(&c),
+            &mut WarmStart::default(),
+            &mut out,
+        )
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("did not converge in 1 iterations"), "{e}");
+    assert_eq!(sys.stats.iteration_limit, 1);
 }
 
 /// The same comparison with the reduced basis of the anchors' fields in use: the corrections

@@ -7,9 +7,9 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 use super::fnv1a;
-use crate::sim::metrics::MetricsState;
 use crate::error::{Error, Result};
 use crate::ode::Dopri5State;
+use crate::sim::metrics::MetricsState;
 
 const MAGIC: &[u8; 12] = b"SWIMNET-CKPT";
 const VERSION: u32 = 3;

@@ -276,7 +276,10 @@ impl RunDir {
         if !path.exists() {
             return Err(Error::invalid(
                 "run directory",
-                format!("{} has no checkpoint.bin to resume from", self.path.display()),
+                format!(
+                    "{} has no checkpoint.bin to resume from",
+                    self.path.display()
+                ),
             ));
         }
         Checkpoint::read(&path)

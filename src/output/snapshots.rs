@@ -25,7 +25,10 @@ impl Snapshots {
         network.write_vtu(&dir.join(Self::file(SERIES[1], &id)))?;
         self.list.push((t, id));
         for prefix in SERIES {
-            write_atomic(&dir.join(format!("{prefix}.pvd")), self.pvd(prefix).as_bytes())?;
+            write_atomic(
+                &dir.join(format!("{prefix}.pvd")),
+                self.pvd(prefix).as_bytes(),
+            )?;
         }
         Ok(())
     }

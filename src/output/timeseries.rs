@@ -292,7 +292,14 @@ mod tests {
         for c in COLUMNS {
             let mut r = row.clone();
             let v = (c.get)(&r);
-            (c.set)(&mut r, if c.kind == Kind::Flag { 1.0 - v } else { v + 1.0 });
+            (c.set)(
+                &mut r,
+                if c.kind == Kind::Flag {
+                    1.0 - v
+                } else {
+                    v + 1.0
+                },
+            );
             let other = format_row(&r);
             let differing: Vec<usize> = line
                 .split(',')
@@ -315,6 +322,9 @@ mod tests {
         let e = parse(&format!("{}\n{bad}\n", header()), "ts.csv")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("line 2") && e.contains("t_s") && e.contains("abc"), "{e}");
+        assert!(
+            e.contains("line 2") && e.contains("t_s") && e.contains("abc"),
+            "{e}"
+        );
     }
 }

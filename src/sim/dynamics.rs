@@ -128,7 +128,7 @@ impl Rhs for Dynamics {
         };
         self.system
             .solve(self.eval.as_ref(), &inst, &mut self.warm, &mut self.last)
-            .map_err(|e| Error::Solve(format!("at t = {t:.6e} s: {e}")))?;
+            .map_err(|e| e.context(&format!("at t = {t:.6e} s")))?;
         self.total_iterations += self.last.iterations as u64;
         let s = &self.last;
         let mut rate = self.layout.view_mut(dy);

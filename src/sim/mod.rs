@@ -19,8 +19,8 @@ use crate::network::{Links, Network};
 use crate::ode::{Dopri5, Rhs};
 use crate::solve::{AnchorReach, CoupledSolution, CoupledSystem};
 use dynamics::{ContactLimits, Dynamics, Penetration, Work};
-use state::Layout;
 use metrics::{MetricsSetup, MetricsState, NewtonianRef, Row, RowInput};
+use state::Layout;
 
 /// The evaluator a config asks for: `cpu`; `gpu` (the best adapter there is, software
 /// adapters included; an error when there is none); `auto` (a hardware GPU when there is one,
@@ -180,7 +180,7 @@ impl Simulation {
             &anchor_pos,
             anchors.clone(),
             c.run.coupling,
-        );
+        )?;
         system.anchor_flow = c.network.anchor_flow;
         let key = geometry_key(&cfg);
         let reference = match cached {

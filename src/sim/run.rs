@@ -180,6 +180,10 @@ fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> 
         "coupling: {} full swimmer solves, {} corrections from the reduced basis, {} exact",
         st.full, st.reduced, st.exact
     ));
+    d.log(&format!(
+        "coupling stopped: {} converged, {} at the estimated error, {} at the round-off floor, {} without anchors, {} at the iteration limit",
+        st.converged, st.estimated, st.round_off, st.no_anchors, st.iteration_limit
+    ));
     match result {
         Ok(()) => {
             write_summary(sim, d, Status::Completed, None)?;
@@ -201,11 +205,8 @@ fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> 
 fn write_row(sim: &Simulation, d: &mut Driver, row: &Row) -> Result<()> {
     d.timeseries.append(row)?;
     d.next_output += 1;
-    d.progress.row(
-        row,
-        sim.cfg.config.run.t_end,
-        sim.integrator.state.accepted,
-    );
+    d.progress
+        .row(row, sim.cfg.config.run.t_end, sim.integrator.state.accepted);
     Ok(())
 }
 

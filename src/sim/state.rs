@@ -71,7 +71,10 @@ impl<'a> State<'a> {
     /// The body orientation (normalized) and the swimmer-frame rotation R_F.
     pub fn orientations(&self) -> (DQuat, DMat3) {
         let q = self.orientation();
-        (q, DMat3::from_quat(q) * DMat3::from_rotation_x(-self.phase()))
+        (
+            q,
+            DMat3::from_quat(q) * DMat3::from_rotation_x(-self.phase()),
+        )
     }
 
     /// θ_F, the flagellar phase relative to the body (rad).
@@ -159,7 +162,10 @@ mod tests {
         assert_eq!(v.rest_lengths(), &[5.0, 6.0]);
         let mut pos = Vec::new();
         v.nodes_into(&mut pos);
-        assert_eq!(pos, vec![DVec3::splat(10.0), DVec3::splat(11.0), DVec3::splat(12.0)]);
+        assert_eq!(
+            pos,
+            vec![DVec3::splat(10.0), DVec3::splat(11.0), DVec3::splat(12.0)]
+        );
         // R_F = R_B · R_x(−θ_F)
         let (_, rf) = v.orientations();
         let want = DMat3::from_quat(q) * DMat3::from_rotation_x(-0.7);

@@ -1,7 +1,166 @@
-//! The instantaneous coupled solve of SPEC §7.
+//! The linear system at one instant (SPEC §7): swimmer tractions f_S, anchor forces f_A and
+//! the rigid motion (U, Ω_B, Ω_F), given the configuration and the known node forces
+//! g + f_R; then the velocity of every network node.
+//!
+//! Set-up (setup.rs): the inverted swimmer block, the factored anchor block, the reduced basis.
+//! Fast path (fast.rs): the swimmer block with its constraint rows is inverted once in the swimmer frame
+//! ([`SwimmerOperator`], the inverse stored blocked with low-rank far blocks); the anchor–anchor
+//! block (anchors never move) is LU-factored once in the lab frame. The weak swimmer–anchor
+//! coupling is resolved by block Gauss–Seidel: f_A predicted from the previous instant's
+//! tractions, one full swimmer solve, then anchor updates and corrections of the tractions for
+//! the change of f_A — from the reduced basis of the anchors' fields ([`AnchorBasis`]) when it
+//! holds the change to a measured discard, else with the whole inverse — until the relative
+//! error of f_A (the change, or the error estimated from the observed convergence) falls below
+//! `tolerance`. All N×M sums run in the swimmer frame through the [`Evaluator`].
+//!
+//! Brute force ([`CoupledSystem::solve_dense`], dense.rs): assemble the whole
+//! (3N_S + 3N_A + 7)² system in the lab frame from scratch and solve it with LU. Kept for
+//! tests and for `swimnet bench`.
+
+use glam::{DMat3, DVec3};
 
 pub mod basis;
-pub mod coupled;
+mod dense;
+mod fast;
+mod setup;
 
 pub use basis::{AnchorBasis, AnchorReach};
-pub use coupled::{AnchorFlow, CoupledParams, CoupledSolution, CoupledSystem, Instant, WarmStart};
+pub use setup::CoupledSystem;
+
+/// Tuning of the coupling iteration.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CoupledParams {
+    /// Stop when the relative error of f_A is below `tolerance`: when |Δf_A| ≤ tolerance·|f_A|,
+    /// or when the error left after a sweep, estimated from the observed linear convergence
+    /// (ρ/(1−ρ)·|Δf_A|, ρ the ratio of the last two changes, ρ < ½), is; or when the change
+    /// has stopped falling (round-off) below 1000·tolerance.
+    pub tolerance: f64,
+    pub max_iterations: usize,
+    /// Rank cut of the reduced basis of the anchors' fields, relative to its largest pivot
+    /// (0: no basis, every correction applies the whole inverse).
+    pub basis_tolerance: f64,
+}
+
+impl Default for CoupledParams {
+    fn default() -> Self {
+        CoupledParams {
+            tolerance: 1e-10,
+            max_iterations: 60,
+            basis_tolerance: 1e-8,
+        }
+    }
+}
+
+/// Which node velocities the anchoring forces f_A enter (SPEC §2; docs/model.md gives the
+/// equations of each).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AnchorFlow {
+    /// f_A is a force on the fluid like any other: the swimmer, the anchors and every free
+    /// node feel its flow (the consistent reading, the default).
+    #[default]
+    All,
+    /// The paper's equation (13) as printed: the free nodes move with the flow of the
+    /// tractions and of g + f_R only; the swimmer's and the anchors' equations (10), (11) keep
+    /// f_A, so the anchors are still at rest and f_S, f_A, U, Ω are those of `all`.
+    AnchorsAndSwimmer,
+}
+
+impl AnchorFlow {
+    /// Whether free nodes feel the anchors' flow.
+    pub fn reaches_free_nodes(self) -> bool {
+        self == AnchorFlow::All
+    }
+}
+
+/// The configuration at one instant, in the lab frame.
+pub struct Instant<'a> {
+    /// X.
+    pub centre: DVec3,
+    /// R_F: swimmer (flagellum) frame → lab.
+    pub rotation: DMat3,
+    /// All network node positions.
+    pub positions: &'a [DVec3],
+    /// g + f_R at every node (anchors: their g; f_A is solved for).
+    pub node_force: &'a [DVec3],
+    /// Σ f_R (enters the swimmer's force balance).
+    pub repulsion_total: DVec3,
+}
+
+/// The solution, in the lab frame.
+#[derive(Clone, Debug, Default)]
+pub struct CoupledSolution {
+    pub velocity: DVec3,
+    pub body_rate: DVec3,
+    pub motor_rate: f64,
+    /// Velocity of every network node (exactly zero at anchors).
+    pub node_velocity: Vec<DVec3>,
+    /// f_A, one per anchor (order of [`CoupledSystem::anchors`]).
+    pub anchor_force: Vec<DVec3>,
+    /// Nodal tractions in the swimmer frame.
+    pub traction: Vec<DVec3>,
+    /// Coupling iterations used (fast path; 0 for the dense path).
+    pub iterations: usize,
+    /// Why the coupling stopped (fast path; None for the dense path).
+    pub stop: Option<CouplingStop>,
+}
+
+/// What the fast solve starts from and leaves for the next one: the anchor forces (lab) and
+/// the swimmer's tractions (swimmer frame) of the previous instant. Empty vectors mean
+/// "unknown" (zeros are used).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct WarmStart {
+    pub anchor_force: Vec<DVec3>,
+    pub traction: Vec<DVec3>,
+}
+
+/// Why the coupling iteration of one instant stopped (see [`CoupledParams::tolerance`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CouplingStop {
+    /// No anchors: one swimmer solve is the whole answer.
+    NoAnchors,
+    /// The relative change of f_A fell below the tolerance.
+    Converged,
+    /// The error left, estimated from the observed linear convergence, is below it.
+    Estimated,
+    /// The change stopped falling (round-off) below 1000 × the tolerance.
+    RoundOff,
+    /// The iteration limit was reached without convergence (the solve fails).
+    IterationLimit,
+}
+
+/// How the coupling's swimmer solves were done and why its iterations stopped, summed over
+/// a run (not checkpointed).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CouplingStats {
+    /// Full solves (one per instant).
+    pub full: u64,
+    /// Corrections from the reduced basis.
+    pub reduced: u64,
+    /// Corrections applied with the whole inverse (the basis did not hold the change).
+    pub exact: u64,
+    /// Instants by why their iteration stopped.
+    pub no_anchors: u64,
+    pub converged: u64,
+    pub estimated: u64,
+    pub round_off: u64,
+    pub iteration_limit: u64,
+}
+
+impl CouplingStats {
+    pub fn record(&mut self, stop: CouplingStop) {
+        *match stop {
+            CouplingStop::NoAnchors => &mut self.no_anchors,
+            CouplingStop::Converged => &mut self.converged,
+            CouplingStop::Estimated => &mut self.estimated,
+            CouplingStop::RoundOff => &mut self.round_off,
+            CouplingStop::IterationLimit => &mut self.iteration_limit,
+        } += 1;
+    }
+}
+
+/// A correction from the reduced basis may leave out a part of its right-hand side of norm
+/// up to DISCARD_FRACTION · tolerance · V, V the norm of the free Newtonian swimmer's surface
+/// velocity at its nodes (the scale of the boundary condition it perturbs).
+pub const DISCARD_FRACTION: f64 = 1e-2;

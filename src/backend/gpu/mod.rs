@@ -219,7 +219,7 @@ impl GpuDevice {
             required_limits: limits.clone(),
             ..Default::default()
         }))
-        .map_err(|e| Error::Solve(format!("could not open the GPU {}: {e}", summary.name)))?;
+        .map_err(|e| Error::Gpu(format!("could not open the GPU {}: {e}", summary.name)))?;
         let lost = Arc::new(AtomicBool::new(false));
         let flag = lost.clone();
         device.set_device_lost_callback(move |_, msg| {
@@ -340,7 +340,7 @@ impl GpuDevice {
         out_size: u64,
     ) -> Result<Vec<u8>> {
         if self.is_lost() {
-            return Err(Error::Solve("the GPU device is lost".into()));
+            return Err(Error::Gpu("the GPU device is lost".into()));
         }
         let layout = pipeline.get_bind_group_layout(0);
         let entries: Vec<wgpu::BindGroupEntry> = buffers
@@ -384,19 +384,19 @@ impl GpuDevice {
         });
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
-            .map_err(|e| Error::Solve(format!("GPU wait failed: {e}")))?;
+            .map_err(|e| Error::Gpu(format!("GPU wait failed: {e}")))?;
         match rx.recv() {
             Ok(Ok(())) => {}
-            Ok(Err(e)) => return Err(Error::Solve(format!("GPU read-back failed: {e}"))),
-            Err(_) => return Err(Error::Solve("GPU read-back never completed".into())),
+            Ok(Err(e)) => return Err(Error::Gpu(format!("GPU read-back failed: {e}"))),
+            Err(_) => return Err(Error::Gpu("GPU read-back never completed".into())),
         }
         let data = staging
             .get_mapped_range(..out_size)
-            .map_err(|e| Error::Solve(format!("GPU read-back failed: {e:?}")))?
+            .map_err(|e| Error::Gpu(format!("GPU read-back failed: {e:?}")))?
             .to_vec();
         staging.unmap();
         if self.is_lost() {
-            return Err(Error::Solve(
+            return Err(Error::Gpu(
                 "the GPU device was lost during the computation".into(),
             ));
         }

@@ -1,0 +1,385 @@
+//! The fast coupled solve of one instant (the module docs of `solve` give the method), in
+//! named steps: the configuration in the swimmer frame; the velocities of the known node
+//! forces; f_A predicted from the previous tractions; the one full swimmer solve; the
+//! Gauss–Seidel coupling with the anchors (its stop recorded); the network nodes' velocities.
+
+use faer::linalg::solvers::PartialPivLu;
+use faer::prelude::*;
+use glam::{DMat3, DVec3};
+
+use super::{CoupledSolution, CoupledSystem, CouplingStop, Instant, WarmStart, DISCARD_FRACTION};
+use crate::backend::Evaluator;
+use crate::bem::swimmer::{SwimmerModel, SwimmerSolution};
+use crate::error::{Error, Result};
+
+/// The anchor half of a Gauss–Seidel sweep.
+struct AnchorSide<'a> {
+    lu: &'a PartialPivLu<f64>,
+    /// Anchor positions in the swimmer frame.
+    positions: &'a [DVec3],
+    /// Velocity at the anchors from the known node forces (swimmer frame).
+    known: &'a [DVec3],
+    /// R_F.
+    rotation: DMat3,
+}
+
+impl AnchorSide<'_> {
+    /// The anchor forces (swimmer frame, into `fa`) that hold the anchors at rest given the
+    /// swimmer's tractions: A_AA f_A = −(u0 + A_AS f_S), solved in the lab frame, where A_AA
+    /// was factored. Returns (|Δf_A|², |f_A|²).
+    fn update(
+        &self,
+        eval: &dyn Evaluator,
+        model: &SwimmerModel,
+        traction: &[DVec3],
+        scratch: &mut [DVec3],
+        fa: &mut [DVec3],
+    ) -> (f64, f64) {
+        let r = self.rotation;
+        eval.surface_velocities(
+            self.positions,
+            &model.surface,
+            traction,
+            model.epsilon,
+            model.viscosity,
+            scratch,
+        );
+        let rhs = Mat::from_fn(3 * fa.len(), 1, |i, _| {
+            let v = r * (self.known[i / 3] + scratch[i / 3]);
+            -v[i % 3]
+        });
+        let x = self.lu.solve(&rhs);
+        let rt = r.transpose();
+        let (mut diff, mut norm) = (0.0, 0.0);
+        for (k, f) in fa.iter_mut().enumerate() {
+            let new = rt * DVec3::new(x[(3 * k, 0)], x[(3 * k + 1, 0)], x[(3 * k + 2, 0)]);
+            diff += (new - *f).length_squared();
+            norm += new.length_squared();
+            *f = new;
+        }
+        (diff, norm)
+    }
+}
+
+#[derive(Default)]
+pub(super) struct Scratch {
+    pos_sw: Vec<DVec3>,
+    force_sw: Vec<DVec3>,
+    anchors_sw: Vec<DVec3>,
+    u0_swimmer: Vec<DVec3>,
+    u0_anchor: Vec<DVec3>,
+    u_bg: Vec<DVec3>,
+    u_a: Vec<DVec3>,
+    v_anchor: Vec<DVec3>,
+    fa_sw: Vec<DVec3>,
+    surface_u: Vec<DVec3>,
+    point_u: Vec<DVec3>,
+    traction: Vec<DVec3>,
+    free: Vec<usize>,
+    free_pos: Vec<DVec3>,
+    fa_old: Vec<DVec3>,
+    dfa: Vec<DVec3>,
+}
+
+impl CoupledSystem {
+    /// The fast solve, from `warm` (updated with this instant's converged values). When the
+    /// previous tractions are known, the anchor forces are first predicted from them at the
+    /// new configuration (half a Gauss–Seidel sweep that needs no swimmer solve).
+    pub fn solve(
+        &mut self,
+        eval: &dyn Evaluator,
+        inst: &Instant,
+        warm: &mut WarmStart,
+        out: &mut CoupledSolution,
+    ) -> Result<()> {
+        let mut sc = std::mem::take(&mut self.scratch);
+        let result = self.solve_with(&mut sc, eval, inst, warm, out);
+        self.scratch = sc;
+        result
+    }
+
+    fn solve_with(
+        &mut self,
+        sc: &mut Scratch,
+        eval: &dyn Evaluator,
+        inst: &Instant,
+        warm: &mut WarmStart,
+        out: &mut CoupledSolution,
+    ) -> Result<()> {
+        let na = self.anchors.len();
+        if warm.anchor_force.len() != na {
+            warm.anchor_force = vec![DVec3::ZERO; na];
+        }
+        let r = inst.rotation;
+        self.to_swimmer_frame(sc, inst, &warm.anchor_force);
+        self.known_velocities(sc, eval);
+        if warm.traction.len() == self.model.nodes().len() {
+            self.predict_anchor_forces(sc, eval, r, &warm.traction);
+        }
+        let mut x = self.full_solve(sc, eval, inst);
+        let (iterations, stop) = match self.couple(sc, eval, r, &mut x) {
+            Ok(done) => done,
+            Err(e) => {
+                self.stats.record(CouplingStop::IterationLimit);
+                return Err(e);
+            }
+        };
+        self.stats.record(stop);
+        let sol = self.model.unpack(&x)?;
+        for (a, f) in warm.anchor_force.iter_mut().zip(&sc.fa_sw) {
+            *a = r * *f;
+        }
+        self.node_velocities(sc, eval, inst, &sol, out);
+        out.velocity = r * sol.velocity;
+        out.body_rate = r * sol.body_rate;
+        out.motor_rate = sol.motor_rate;
+        out.anchor_force.clear();
+        out.anchor_force.extend_from_slice(&warm.anchor_force);
+        warm.traction.clear();
+        warm.traction.extend_from_slice(&sol.traction);
+        out.traction = sol.traction;
+        out.iterations = iterations;
+        out.stop = Some(stop);
+        Ok(())
+    }
+
+    /// Node positions and forces, the anchors and the current f_A in the swimmer frame.
+    fn to_swimmer_frame(&self, sc: &mut Scratch, inst: &Instant, anchor_force: &[DVec3]) {
+        let rt = inst.rotation.transpose();
+        sc.pos_sw.clear();
+        sc.pos_sw
+            .extend(inst.positions.iter().map(|&y| rt * (y - inst.centre)));
+        sc.force_sw.clear();
+        sc.force_sw.extend(inst.node_force.iter().map(|&f| rt * f));
+        sc.anchors_sw.clear();
+        sc.anchors_sw
+            .extend(self.anchors.iter().map(|&a| sc.pos_sw[a]));
+        sc.fa_sw.clear();
+        sc.fa_sw.extend(anchor_force.iter().map(|&f| rt * f));
+    }
+
+    /// The velocities of the known node forces g + f_R at the swimmer's nodes and at the
+    /// anchors.
+    fn known_velocities(&self, sc: &mut Scratch, eval: &dyn Evaluator) {
+        let (mu, eps_n) = (self.model.viscosity, self.node_epsilon);
+        let ns = self.model.nodes().len();
+        sc.u0_swimmer.resize(ns, DVec3::ZERO);
+        eval.point_velocities(
+            &self.model.surface.mesh.nodes,
+            &sc.pos_sw,
+            &sc.force_sw,
+            eps_n,
+            mu,
+            &mut sc.u0_swimmer,
+        );
+        sc.u0_anchor.resize(self.anchors.len(), DVec3::ZERO);
+        eval.point_velocities(
+            &sc.anchors_sw,
+            &sc.pos_sw,
+            &sc.force_sw,
+            eps_n,
+            mu,
+            &mut sc.u0_anchor,
+        );
+        sc.u_bg.resize(ns, DVec3::ZERO);
+        sc.u_a.resize(ns, DVec3::ZERO);
+        sc.v_anchor.resize(self.anchors.len(), DVec3::ZERO);
+    }
+
+    /// f_A that holds the anchors at rest against the previous instant's tractions, at the new
+    /// configuration.
+    fn predict_anchor_forces(
+        &self,
+        sc: &mut Scratch,
+        eval: &dyn Evaluator,
+        rotation: DMat3,
+        traction: &[DVec3],
+    ) {
+        if let Some(lu) = &self.anchor_lu {
+            let anchors = AnchorSide {
+                lu,
+                positions: &sc.anchors_sw,
+                known: &sc.u0_anchor,
+                rotation,
+            };
+            anchors.update(eval, &self.model, traction, &mut sc.v_anchor, &mut sc.fa_sw);
+        }
+    }
+
+    /// The one full swimmer solve, against the background of the known forces and the current
+    /// f_A. Returns the swimmer's unknowns (tractions, then U, Ω_B, Ω_F).
+    fn full_solve(&mut self, sc: &mut Scratch, eval: &dyn Evaluator, inst: &Instant) -> Vec<f64> {
+        if !self.anchors.is_empty() {
+            eval.point_velocities(
+                &self.model.surface.mesh.nodes,
+                &sc.anchors_sw,
+                &sc.fa_sw,
+                self.node_epsilon,
+                self.model.viscosity,
+                &mut sc.u_a,
+            );
+            for ((b, u0), ua) in sc.u_bg.iter_mut().zip(&sc.u0_swimmer).zip(&sc.u_a) {
+                *b = *u0 + *ua;
+            }
+        } else {
+            sc.u_bg.copy_from_slice(&sc.u0_swimmer);
+        }
+        let rep_sw = inst.rotation.transpose() * inst.repulsion_total;
+        let b = self.model.rhs(Some(&sc.u_bg), rep_sw, self.motor_torque);
+        self.stats.full += 1;
+        self.operator.apply(&b)
+    }
+
+    /// Block Gauss–Seidel between the swimmer (unknowns `x`, corrected in place) and the
+    /// anchors (f_A in the scratch), until the relative change of f_A meets the tolerance.
+    /// Returns the sweeps made and why they stopped; an error at the iteration limit.
+    fn couple(
+        &mut self,
+        sc: &mut Scratch,
+        eval: &dyn Evaluator,
+        rotation: DMat3,
+        x: &mut [f64],
+    ) -> Result<(usize, CouplingStop)> {
+        let Some(lu) = &self.anchor_lu else {
+            return Ok((0, CouplingStop::NoAnchors));
+        };
+        let tolerance = self.params.tolerance;
+        // A correction may leave out a part of its right-hand side this small (in norm).
+        let allowed = DISCARD_FRACTION * tolerance * self.velocity_scale;
+        let ns = self.model.nodes().len();
+        sc.traction.resize(ns, DVec3::ZERO);
+        let mut iterations = 0;
+        let mut previous_change = f64::INFINITY;
+        loop {
+            iterations += 1;
+            for (k, t) in sc.traction.iter_mut().enumerate() {
+                *t = DVec3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
+            }
+            let anchors = AnchorSide {
+                lu,
+                positions: &sc.anchors_sw,
+                known: &sc.u0_anchor,
+                rotation,
+            };
+            sc.fa_old.clone_from(&sc.fa_sw);
+            let (diff, norm) = anchors.update(
+                eval,
+                &self.model,
+                &sc.traction,
+                &mut sc.v_anchor,
+                &mut sc.fa_sw,
+            );
+            if !(diff.is_finite() && norm.is_finite()) {
+                return Err(Error::Solve("the anchor forces are not finite".into()));
+            }
+            let change = (diff / norm.max(1e-300)).sqrt();
+            if change <= tolerance {
+                return Ok((iterations, CouplingStop::Converged));
+            }
+            // Linear convergence with ratio ρ: the error left is about ρ/(1−ρ) · change.
+            let ratio = change / previous_change;
+            if iterations >= 2 && ratio < 0.5 && change * ratio / (1.0 - ratio) <= tolerance {
+                return Ok((iterations, CouplingStop::Estimated));
+            }
+            // Round-off floor: the change has stopped falling, within 1000× the tolerance.
+            if iterations >= 3 && ratio >= 0.5 && change <= 1e3 * tolerance {
+                return Ok((iterations, CouplingStop::RoundOff));
+            }
+            previous_change = change;
+            if iterations >= self.params.max_iterations {
+                return Err(Error::Solve(format!(
+                    "the swimmer–anchor coupling did not converge in {} iterations (relative change {:.3e})",
+                    iterations, change
+                )));
+            }
+            // The swimmer's response to the change of f_A: from the reduced basis when it
+            // holds the change's field, else exactly.
+            sc.dfa.resize(sc.fa_sw.len(), DVec3::ZERO);
+            for ((d, new), old) in sc.dfa.iter_mut().zip(&sc.fa_sw).zip(&sc.fa_old) {
+                *d = *new - *old;
+            }
+            eval.point_velocities(
+                &self.model.surface.mesh.nodes,
+                &sc.anchors_sw,
+                &sc.dfa,
+                self.node_epsilon,
+                self.model.viscosity,
+                &mut sc.u_a,
+            );
+            let reduced = self
+                .basis
+                .as_ref()
+                .is_some_and(|basis| basis.correct(&sc.u_a, allowed, x));
+            if reduced {
+                self.stats.reduced += 1;
+            } else {
+                let mut db = vec![0.0; x.len()];
+                for (k, u) in sc.u_a.iter().enumerate() {
+                    db[3 * k] = -u.x;
+                    db[3 * k + 1] = -u.y;
+                    db[3 * k + 2] = -u.z;
+                }
+                for (xi, d) in x.iter_mut().zip(self.operator.apply(&db)) {
+                    *xi += d;
+                }
+                self.stats.exact += 1;
+            }
+        }
+    }
+
+    /// The velocity of every network node (lab frame; exactly zero at anchors): the flow of
+    /// the swimmer's tractions plus that of the node forces, f_A included unless the printed
+    /// reading of the paper's equation (13) is asked for.
+    fn node_velocities(
+        &self,
+        sc: &mut Scratch,
+        eval: &dyn Evaluator,
+        inst: &Instant,
+        sol: &SwimmerSolution,
+        out: &mut CoupledSolution,
+    ) {
+        let n = inst.positions.len();
+        let na = self.anchors.len();
+        let (mu, eps_n) = (self.model.viscosity, self.node_epsilon);
+        if self.anchor_flow.reaches_free_nodes() {
+            for (k, &a) in self.anchors.iter().enumerate() {
+                sc.force_sw[a] += sc.fa_sw[k];
+            }
+        }
+        // Only the free nodes: the anchors are at rest by construction.
+        if sc.free.len() + na != n {
+            let mut anchored = vec![false; n];
+            for &a in &self.anchors {
+                anchored[a] = true;
+            }
+            sc.free.clear();
+            sc.free.extend((0..n).filter(|&k| !anchored[k]));
+        }
+        sc.free_pos.clear();
+        sc.free_pos.extend(sc.free.iter().map(|&k| sc.pos_sw[k]));
+        let nf = sc.free.len();
+        sc.surface_u.resize(nf, DVec3::ZERO);
+        eval.surface_velocities(
+            &sc.free_pos,
+            &self.model.surface,
+            &sol.traction,
+            self.model.epsilon,
+            mu,
+            &mut sc.surface_u,
+        );
+        sc.point_u.resize(nf, DVec3::ZERO);
+        eval.point_velocities(
+            &sc.free_pos,
+            &sc.pos_sw,
+            &sc.force_sw,
+            eps_n,
+            mu,
+            &mut sc.point_u,
+        );
+        out.node_velocity.clear();
+        out.node_velocity.resize(n, DVec3::ZERO);
+        for ((&k, s), p) in sc.free.iter().zip(&sc.surface_u).zip(&sc.point_u) {
+            out.node_velocity[k] = inst.rotation * (*s + *p);
+        }
+    }
+}

@@ -1,0 +1,135 @@
+//! Set-up of the coupled solve, once per run: the swimmer block inverted in the swimmer
+//! frame, the anchor–anchor block factored in the lab frame, the velocity scale of the
+//! tolerance, the reduced basis of the anchors' fields.
+
+use faer::linalg::solvers::PartialPivLu;
+use faer::prelude::*;
+use glam::DVec3;
+
+use super::basis::{AnchorBasis, AnchorReach};
+use super::fast::Scratch;
+use super::{AnchorFlow, CoupledParams, CouplingStats};
+use crate::backend::Evaluator;
+use crate::bem::swimmer::{SwimmerModel, SwimmerOperator};
+use crate::error::Result;
+use crate::kernel::cortez2005::point_block;
+
+/// The norm over the nodes of the swimmer's rigid velocity in `sol` (swimmer frame).
+fn surface_velocity_norm(model: &SwimmerModel, sol: &crate::bem::swimmer::SwimmerSolution) -> f64 {
+    let e = model.axis.normalize();
+    model
+        .nodes()
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            let w = if i < model.n_body_nodes {
+                sol.body_rate
+            } else {
+                sol.body_rate - e * sol.motor_rate
+            };
+            (sol.velocity + w.cross(x - model.centre)).length_squared()
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Everything that is precomputed once per run.
+pub struct CoupledSystem {
+    pub model: SwimmerModel,
+    pub(super) operator: SwimmerOperator,
+    pub motor_torque: f64,
+    /// ε_N.
+    pub node_epsilon: f64,
+    /// Indices of the anchored nodes.
+    pub anchors: Vec<usize>,
+    pub(super) anchor_lu: Option<PartialPivLu<f64>>,
+    pub params: CoupledParams,
+    /// V: the norm over the swimmer's nodes of the free Newtonian swimmer's velocity
+    /// (U + ω × (x − X), ω = Ω_B on the body, Ω_B − Ω_F ê on the flagellum).
+    pub velocity_scale: f64,
+    /// The reduced basis of the anchors' fields (see [`CoupledSystem::build_anchor_basis`]).
+    pub basis: Option<AnchorBasis>,
+    pub stats: CouplingStats,
+    /// Which node velocities f_A enters.
+    pub anchor_flow: AnchorFlow,
+    pub(super) scratch: Scratch,
+}
+
+impl CoupledSystem {
+    /// Assemble and factor the swimmer block (swimmer frame) and the anchor block (lab frame,
+    /// from the anchors' positions, which never change). Fails when the free swimmer's solve
+    /// (which sets the scale of the coupling's tolerance) fails.
+    pub fn new(
+        model: SwimmerModel,
+        eval: &dyn Evaluator,
+        motor_torque: f64,
+        node_epsilon: f64,
+        anchor_positions: &[DVec3],
+        anchors: Vec<usize>,
+        params: CoupledParams,
+    ) -> Result<Self> {
+        let operator = SwimmerOperator::new(&model, eval);
+        let free = operator
+            .solve(&model, None, DVec3::ZERO, motor_torque)
+            .map_err(|e| e.context("the free swimmer at set-up (the coupling's velocity scale)"))?;
+        let velocity_scale = surface_velocity_norm(&model, &free);
+        let anchor_lu = (!anchors.is_empty()).then(|| {
+            let na = 3 * anchors.len();
+            let mut a = vec![0.0; na * na];
+            point_block(
+                anchor_positions,
+                anchor_positions,
+                node_epsilon,
+                model.viscosity,
+                &mut a,
+                na,
+                0,
+            );
+            Mat::from_fn(na, na, |i, j| a[i * na + j]).partial_piv_lu()
+        });
+        Ok(CoupledSystem {
+            model,
+            operator,
+            motor_torque,
+            node_epsilon,
+            anchors,
+            anchor_lu,
+            params,
+            velocity_scale,
+            basis: None,
+            stats: CouplingStats::default(),
+            anchor_flow: AnchorFlow::default(),
+            scratch: Scratch::default(),
+        })
+    }
+
+    /// Build the reduced basis of the anchors' fields for anchors seen from the swimmer
+    /// as `reach` says (with `params.basis_tolerance`; 0 means none). Returns its rank.
+    pub fn build_anchor_basis(&mut self, reach: &AnchorReach) -> usize {
+        self.basis = None;
+        if self.anchors.is_empty() || self.params.basis_tolerance <= 0.0 {
+            return 0;
+        }
+        let samples = reach.samples(self.model.axis.normalize());
+        self.basis = AnchorBasis::new(
+            self.model.nodes(),
+            &samples,
+            self.node_epsilon,
+            self.model.viscosity,
+            self.params.basis_tolerance,
+            &self.operator,
+        );
+        self.basis.as_ref().map_or(0, AnchorBasis::rank)
+    }
+
+    /// Entries of the stored swimmer inverse relative to the dense matrix.
+    pub fn inverse_storage_ratio(&self) -> f64 {
+        self.operator.storage_ratio()
+    }
+
+    /// The Newtonian swimmer (no network), in the swimmer frame.
+    pub fn newtonian(&self) -> Result<crate::bem::swimmer::SwimmerSolution> {
+        self.operator
+            .solve(&self.model, None, DVec3::ZERO, self.motor_torque)
+    }
+}
