@@ -8,7 +8,7 @@ use swimnet::config::LoadedConfig;
 
 fn swimmer_block(c: &mut Criterion) {
     let cfg = LoadedConfig::builtin();
-    let model = swimnet::swimmer::model(&cfg).expect("default swimmer");
+    let model = swimnet::setup::swimmer::model(&cfg).expect("default swimmer");
     let eval = CpuEvaluator::default();
     let d = model.dim();
     let mut g = c.benchmark_group("default swimmer block (3N+7 = 5335)");

@@ -58,7 +58,7 @@ fn point_sums(c: &mut Criterion) {
 
 fn surface_sums(c: &mut Criterion) {
     let evals = backends();
-    let model = swimnet::swimmer::model(&LoadedConfig::builtin()).expect("default swimmer");
+    let model = swimnet::setup::swimmer::model(&LoadedConfig::builtin()).expect("default swimmer");
     let s = &model.surface;
     let density = points(s.mesh.nodes.len(), 4);
     let mut g = c.benchmark_group("surface sums (default swimmer, targets 3–13 μm away)");

@@ -29,7 +29,7 @@ fn every_shipped_config_loads_and_builds_its_network() {
     assert!(all.len() >= 8);
     for p in all {
         let cfg = LoadedConfig::from_file(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-        let net = swimnet::network::from_config(&cfg).unwrap().unwrap();
+        let net = swimnet::setup::network(&cfg).unwrap().unwrap();
         let expected = swimnet::network::lattice::counts(cfg.config.network.nodes);
         let got = (net.node_count(), net.links.len(), net.anchor_count());
         assert_eq!(got, expected, "{}", p.display());

@@ -31,7 +31,7 @@ fn coarse_config() -> LoadedConfig {
 }
 
 fn coarse_model() -> SwimmerModel {
-    swimnet::swimmer::model(&coarse_config()).unwrap()
+    swimnet::setup::swimmer::model(&coarse_config()).unwrap()
 }
 
 fn system(model: SwimmerModel, net: &Network) -> CoupledSystem {

@@ -106,7 +106,7 @@ fn coarse() -> (swimnet::bem::swimmer::SwimmerModel, Vec<DVec3>) {
         config: c,
         ..LoadedConfig::builtin()
     };
-    let (m, sol, _) = swimnet::swimmer::newtonian(&cfg, &CpuEvaluator::default()).unwrap();
+    let (m, sol, _) = swimnet::setup::swimmer::newtonian(&cfg, &CpuEvaluator::default()).unwrap();
     (m, sol.traction)
 }
 

@@ -44,7 +44,7 @@ fn balances(m: &SwimmerModel, s: &SwimmerSolution) -> (DVec3, DVec3, f64, f64) {
 fn default_swimmer_is_free_turns_its_motor_and_swims_body_first() {
     let c = LoadedConfig::builtin();
     let eval = CpuEvaluator::default();
-    let (m, s, metrics) = swimnet::swimmer::newtonian(&c, &eval).unwrap();
+    let (m, s, metrics) = swimnet::setup::swimmer::newtonian(&c, &eval).unwrap();
     assert_eq!(m.nodes().len(), 454 + 1322);
     let tau = c.config.swimmer.motor_torque;
     let (force, torque, flag, scale) = balances(&m, &s);
@@ -76,10 +76,10 @@ fn default_swimmer_is_free_turns_its_motor_and_swims_body_first() {
 #[test]
 fn speed_is_converged_to_one_percent() {
     let eval = CpuEvaluator::default();
-    let coarse = swimnet::swimmer::newtonian(&LoadedConfig::builtin(), &eval)
+    let coarse = swimnet::setup::swimmer::newtonian(&LoadedConfig::builtin(), &eval)
         .unwrap()
         .2;
-    let fine = swimnet::swimmer::newtonian(&cfg(230, 8, 72, 2), &eval)
+    let fine = swimnet::setup::swimmer::newtonian(&cfg(230, 8, 72, 2), &eval)
         .unwrap()
         .2;
     let d = common::rel(coarse.speed_um_s, fine.speed_um_s);
@@ -102,7 +102,7 @@ fn speed_is_converged_to_one_percent() {
 fn factored_swimmer_frame_solve_equals_brute_force_in_the_lab_frame() {
     let c = cfg(42, 4, 24, 1);
     let eval = CpuEvaluator::default();
-    let m = swimnet::swimmer::model(&c).unwrap();
+    let m = swimnet::setup::swimmer::model(&c).unwrap();
     let op = SwimmerOperator::new(&m, &eval);
     let tau = c.config.swimmer.motor_torque;
     // A background flow and a repulsion force, so that every part of the right-hand side is
@@ -139,7 +139,7 @@ fn factored_swimmer_frame_solve_equals_brute_force_in_the_lab_frame() {
 fn newtonian_metrics_are_frame_independent() {
     let c = cfg(42, 4, 24, 1);
     let eval = CpuEvaluator::default();
-    let m = swimnet::swimmer::model(&c).unwrap();
+    let m = swimnet::setup::swimmer::model(&c).unwrap();
     let tau = c.config.swimmer.motor_torque;
     let rot = DMat3::from_axis_angle(DVec3::new(1.0, 2.0, 3.0).normalize(), 0.8);
     let lab = m.transformed(rot, DVec3::new(3.0, 0.0, 0.0));

@@ -4,9 +4,9 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 use super::{Evaluator, Targets};
-use crate::bem::{Scratch, Surface};
 use crate::kernel::cortez2005::prefactor;
 use crate::kernel::sums::PointSoa;
+use crate::surface::{Scratch, Surface};
 
 /// Tunables of the CPU evaluator.
 #[derive(Clone, Copy, Debug)]

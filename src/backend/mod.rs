@@ -10,7 +10,7 @@ pub mod gpu;
 
 use glam::DVec3;
 
-use crate::bem::Surface;
+use crate::surface::Surface;
 
 /// Where a block's rows are evaluated.
 #[derive(Clone, Copy, Debug)]

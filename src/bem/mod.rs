@@ -9,8 +9,7 @@
 //! with f the traction the body exerts on the fluid.
 
 pub mod blocked;
-pub mod element;
 pub mod rigid;
 pub mod swimmer;
 
-pub use element::{Scratch, Surface};
+pub use crate::surface::{Scratch, Surface};

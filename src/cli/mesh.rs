@@ -18,7 +18,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         &swimnet::sim::resources::Sizes::from_config(&cfg.config),
         &cfg.source,
     )?;
-    let (body, flag) = swimnet::swimmer::meshes(&cfg)?;
+    let (body, flag) = swimnet::setup::swimmer::meshes(&cfg)?;
     let mut mesh = body.clone();
     mesh.append(&flag);
     vtk::swimmer_grid(&mesh, body.elements.len()).write(&a.vtk)?;

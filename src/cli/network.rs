@@ -24,7 +24,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         &swimnet::sim::resources::Sizes::from_config(&cfg.config),
         &cfg.source,
     )?;
-    let net = swimnet::network::from_config(&cfg)?.ok_or_else(|| Error::Config {
+    let net = swimnet::setup::network(&cfg)?.ok_or_else(|| Error::Config {
         file: cfg.source.clone(),
         message: "network.enabled = false: there is no network to describe".into(),
     })?;

@@ -20,7 +20,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     )?;
     let eval = CpuEvaluator::default();
     let t0 = std::time::Instant::now();
-    let (model, _sol, m) = swimnet::swimmer::newtonian(&cfg, &eval)?;
+    let (model, _sol, m) = swimnet::setup::swimmer::newtonian(&cfg, &eval)?;
     if a.json {
         println!("{}", serde_json::to_string(&m).expect("metrics serialize"));
     } else {

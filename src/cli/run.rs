@@ -1,7 +1,7 @@
 use std::path::PathBuf;
 
 use swimnet::config::LoadedConfig;
-use swimnet::sim::run::{resume, start, RunOptions};
+use swimnet::run::{resume, start, RunOptions};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {

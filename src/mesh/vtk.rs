@@ -148,12 +148,12 @@ impl Grid<'_> {
 
     /// Write as .vtu, atomically.
     pub fn write_vtu(&self, path: &Path) -> Result<()> {
-        crate::output::write_atomic(path, self.to_string_vtu().as_bytes())
+        crate::files::write_atomic(path, self.to_string_vtu().as_bytes())
     }
 
     /// Write atomically (temporary file, then rename).
     pub fn write(&self, path: &Path) -> Result<()> {
-        crate::output::write_atomic(path, self.to_string_vtk().as_bytes())
+        crate::files::write_atomic(path, self.to_string_vtk().as_bytes())
     }
 }
 

@@ -346,6 +346,6 @@ pub fn to_csv(net: &Network) -> (String, String) {
 /// Write a network as two CSV files (atomically).
 pub fn write(net: &Network, nodes: &Path, links: &Path) -> Result<()> {
     let (n, l) = to_csv(net);
-    crate::output::write_atomic(nodes, n.as_bytes())?;
-    crate::output::write_atomic(links, l.as_bytes())
+    crate::files::write_atomic(nodes, n.as_bytes())?;
+    crate::files::write_atomic(links, l.as_bytes())
 }

@@ -21,9 +21,6 @@ pub mod vtk;
 
 use glam::DVec3;
 
-use crate::config::LoadedConfig;
-use crate::error::Result;
-
 /// A network: node positions, anchors and links with their properties.
 #[derive(Clone, Debug, Default)]
 pub struct Network {
@@ -180,27 +177,4 @@ impl Network {
             |(lo, hi), p| (lo.min(*p), hi.max(*p)),
         )
     }
-}
-
-/// The network of a config (None when `network.enabled = false`).
-pub fn from_config(cfg: &LoadedConfig) -> Result<Option<Network>> {
-    let c = &cfg.config;
-    let n = &c.network;
-    if !n.enabled {
-        return Ok(None);
-    }
-    if let (Some(nf), Some(lf)) = (&n.nodes_file, &n.links_file) {
-        return file::read(&cfg.resolve(nf), &cfg.resolve(lf)).map(Some);
-    }
-    let r = c.swimmer.body_radius;
-    Ok(Some(lattice::lattice(&lattice::LatticeSpec {
-        nodes: n.nodes,
-        spacing: n.spacing_or_default(r),
-        x0: r + n.gap,
-        stiffness: n.stiffness,
-        viscosity: n.viscosity,
-        perturbation: n.perturbation,
-        seed: n.seed,
-        regions: n.regions.clone(),
-    })))
 }

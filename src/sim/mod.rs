@@ -1,10 +1,10 @@
-//! The coupled simulation (SPEC §9–10): state, right-hand side, run loop, metrics,
-//! checkpoints.
+//! The coupled simulation (SPEC §9–10): set-up of the operators, the state and its
+//! right-hand side, steps with contact checks and event-located dissolution, the metrics.
+//! The run loop in a run folder is `crate::run`; the folder itself `crate::output`.
 
 pub mod dynamics;
 pub mod metrics;
 pub mod resources;
-pub mod run;
 pub mod state;
 
 use glam::DVec3;
@@ -150,11 +150,11 @@ impl Simulation {
         let c = cfg.config.clone();
         // Before anything large is allocated: the sizes the config asks for must fit.
         resources::check(&resources::Sizes::from_config(&c), &cfg.source)?;
-        let network = crate::network::from_config(&cfg)?
+        let network = crate::setup::network(&cfg)?
             .unwrap_or_else(|| Network::new(Vec::new(), Vec::new(), Links::default()));
         check_start(&cfg, &network)?;
         let eval = evaluator(&c.run.backend, &c.run.precision, &cfg.source)?;
-        let model = crate::swimmer::model(&cfg)?;
+        let model = crate::setup::swimmer::model(&cfg)?;
         // Again with what the files held.
         resources::check(
             &resources::Sizes {

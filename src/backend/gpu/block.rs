@@ -4,9 +4,8 @@
 use glam::DVec3;
 
 use super::{params, GpuDevice};
-use crate::bem::element::far_shapes;
-use crate::bem::Surface;
 use crate::error::Result;
+use crate::surface::{far_shapes, Surface};
 
 pub const SOURCE: &str = include_str!("../../../shaders/block.wgsl");
 const WG: usize = 64;

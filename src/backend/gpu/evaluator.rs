@@ -18,9 +18,9 @@ use super::point_sums::PointSums;
 use super::{GpuDevice, Precision};
 use crate::backend::cpu::CpuEvaluator;
 use crate::backend::{Evaluator, Targets};
-use crate::bem::{Scratch, Surface};
 use crate::error::Result;
 use crate::kernel::cortez2005::{apply, prefactor};
+use crate::surface::{Scratch, Surface};
 
 pub struct GpuEvaluator {
     pub device: GpuDevice,

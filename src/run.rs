@@ -4,8 +4,6 @@ use glam::DVec3;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use super::metrics::Row;
-use super::Simulation;
 use crate::config::{Config, LoadedConfig};
 use crate::error::{Error, Result};
 use crate::mesh::vtk::{self, Field};
@@ -16,6 +14,8 @@ use crate::output::snapshots::Snapshots;
 use crate::output::summary::{Status, Summary};
 use crate::output::timeseries::TimeSeriesWriter;
 use crate::output::RunDir;
+use crate::sim::metrics::Row;
+use crate::sim::Simulation;
 
 /// How to run.
 #[derive(Clone, Debug, Default)]
