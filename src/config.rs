@@ -69,9 +69,9 @@ pub struct RunConfig {
     /// speed is within this fraction of the Newtonian speed.
     pub break_free_tolerance: f64,
     /// cpu, gpu or auto.
-    pub backend: String,
+    pub backend: crate::backend::BackendChoice,
     /// Precision of the GPU sums: auto (f64 where offered), f32 or f64.
-    pub precision: String,
+    pub precision: crate::backend::PrecisionChoice,
     pub ode: crate::ode::OdeOptions,
     pub coupling: crate::solve::CoupledParams,
 }
@@ -84,8 +84,8 @@ impl Default for RunConfig {
             vtk_interval: 0.05,
             checkpoint_interval: 0.05,
             break_free_tolerance: 0.02,
-            backend: "auto".into(),
-            precision: "auto".into(),
+            backend: crate::backend::BackendChoice::Auto,
+            precision: crate::backend::PrecisionChoice::Auto,
             ode: crate::ode::OdeOptions::default(),
             coupling: crate::solve::CoupledParams::default(),
         }
@@ -561,24 +561,6 @@ impl Config {
             r.break_free_tolerance,
             "fraction",
         )?;
-        if !["cpu", "gpu", "auto"].contains(&r.backend.as_str()) {
-            return Err(Error::Config {
-                file: f.into(),
-                message: format!(
-                    "run.backend = {:?}: expected \"cpu\", \"gpu\" or \"auto\"",
-                    r.backend
-                ),
-            });
-        }
-        if !["auto", "f32", "f64"].contains(&r.precision.as_str()) {
-            return Err(Error::Config {
-                file: f.into(),
-                message: format!(
-                    "run.precision = {:?}: expected \"auto\", \"f32\" or \"f64\"",
-                    r.precision
-                ),
-            });
-        }
         positive(f, "run.ode.rtol", r.ode.rtol, "relative tolerance")?;
         positive(f, "run.ode.atol", r.ode.atol, "absolute tolerance")?;
         non_negative(f, "run.ode.h_max", r.ode.h_max, "time step in s")?;

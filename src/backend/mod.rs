@@ -12,6 +12,109 @@ use glam::DVec3;
 
 use crate::surface::Surface;
 
+/// Which evaluator a run asks for (`run.backend`): the CPU; a GPU (the best adapter there is,
+/// software adapters included; an error when there is none); or a hardware GPU when there is
+/// one, else the CPU (never a software adapter).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum BackendChoice {
+    Cpu,
+    Gpu,
+    #[default]
+    Auto,
+}
+
+/// The precision of the GPU sums (`run.precision`): f64 where the adapter offers it, or the
+/// one named. The CPU always computes in f64.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum PrecisionChoice {
+    #[default]
+    Auto,
+    F32,
+    F64,
+}
+
+impl BackendChoice {
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendChoice::Cpu => "cpu",
+            BackendChoice::Gpu => "gpu",
+            BackendChoice::Auto => "auto",
+        }
+    }
+}
+
+impl PrecisionChoice {
+    pub fn name(self) -> &'static str {
+        match self {
+            PrecisionChoice::Auto => "auto",
+            PrecisionChoice::F32 => "f32",
+            PrecisionChoice::F64 => "f64",
+        }
+    }
+}
+
+impl std::str::FromStr for BackendChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "cpu" => Ok(BackendChoice::Cpu),
+            "gpu" => Ok(BackendChoice::Gpu),
+            "auto" => Ok(BackendChoice::Auto),
+            other => Err(format!(
+                "run.backend = {other:?}: expected \"cpu\", \"gpu\" or \"auto\""
+            )),
+        }
+    }
+}
+
+impl std::str::FromStr for PrecisionChoice {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(PrecisionChoice::Auto),
+            "f32" => Ok(PrecisionChoice::F32),
+            "f64" => Ok(PrecisionChoice::F64),
+            other => Err(format!(
+                "run.precision = {other:?}: expected \"auto\", \"f32\" or \"f64\""
+            )),
+        }
+    }
+}
+
+impl TryFrom<String> for BackendChoice {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+impl TryFrom<String> for PrecisionChoice {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+impl From<BackendChoice> for String {
+    fn from(b: BackendChoice) -> String {
+        b.name().into()
+    }
+}
+
+impl From<PrecisionChoice> for String {
+    fn from(p: PrecisionChoice) -> String {
+        p.name().into()
+    }
+}
+
+impl std::fmt::Display for BackendChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Where a block's rows are evaluated.
 #[derive(Clone, Copy, Debug)]
 pub enum Targets<'a> {

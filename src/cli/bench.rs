@@ -12,7 +12,7 @@ pub struct Args {
     pub config: Option<PathBuf>,
     /// cpu, gpu or auto (overrides run.backend).
     #[arg(long)]
-    pub backend: Option<String>,
+    pub backend: Option<swimnet::backend::BackendChoice>,
     /// Fast right-hand sides to time (the median is reported).
     #[arg(long, default_value_t = 7)]
     pub repeat: usize,

@@ -12,7 +12,7 @@ pub struct Args {
     pub out: Option<PathBuf>,
     /// cpu, gpu or auto (overrides run.backend).
     #[arg(long)]
-    pub backend: Option<String>,
+    pub backend: Option<swimnet::backend::BackendChoice>,
     /// Replace a run already in the directory.
     #[arg(long)]
     pub force: bool,

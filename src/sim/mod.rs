@@ -10,7 +10,7 @@ pub mod state;
 use glam::DVec3;
 
 use crate::backend::cpu::CpuEvaluator;
-use crate::backend::Evaluator;
+use crate::backend::{BackendChoice, Evaluator, PrecisionChoice};
 use crate::bem::swimmer::newtonian_metrics;
 use crate::config::LoadedConfig;
 use crate::error::{Error, Result};
@@ -26,29 +26,21 @@ use state::Layout;
 /// adapters included; an error when there is none); `auto` (a hardware GPU when there is one,
 /// else the CPU — never a software adapter). `precision`: "auto" (f64 where the adapter
 /// offers it), "f32" or "f64"; the CPU always computes in f64.
-pub fn evaluator(backend: &str, precision: &str, source: &str) -> Result<Box<dyn Evaluator>> {
+pub fn evaluator(
+    backend: BackendChoice,
+    precision: PrecisionChoice,
+    source: &str,
+) -> Result<Box<dyn Evaluator>> {
     use crate::backend::gpu::{choose, Choice, GpuDevice, GpuEvaluator, Precision};
     let want = match precision {
-        "auto" => None,
-        "f32" => Some(Precision::F32),
-        "f64" => Some(Precision::F64),
-        other => {
-            return Err(Error::Config {
-                file: source.into(),
-                message: format!("run.precision = {other:?}: expected auto, f32 or f64"),
-            })
-        }
+        PrecisionChoice::Auto => None,
+        PrecisionChoice::F32 => Some(Precision::F32),
+        PrecisionChoice::F64 => Some(Precision::F64),
     };
     let choice = match backend {
-        "cpu" => return Ok(Box::new(CpuEvaluator::default())),
-        "auto" => Choice::Hardware,
-        "gpu" => Choice::Any,
-        other => {
-            return Err(Error::Config {
-                file: source.into(),
-                message: format!("run.backend = {other:?}: expected cpu, gpu or auto"),
-            })
-        }
+        BackendChoice::Cpu => return Ok(Box::new(CpuEvaluator::default())),
+        BackendChoice::Auto => Choice::Hardware,
+        BackendChoice::Gpu => Choice::Any,
     };
     match choose(choice) {
         Some((adapter, summary)) => {
@@ -153,7 +145,7 @@ impl Simulation {
         let network = crate::setup::network(&cfg)?
             .unwrap_or_else(|| Network::new(Vec::new(), Vec::new(), Links::default()));
         check_start(&cfg, &network)?;
-        let eval = evaluator(&c.run.backend, &c.run.precision, &cfg.source)?;
+        let eval = evaluator(c.run.backend, c.run.precision, &cfg.source)?;
         let model = crate::setup::swimmer::model(&cfg)?;
         // Again with what the files held.
         resources::check(
