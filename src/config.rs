@@ -411,6 +411,16 @@ impl Config {
     }
 
     pub fn validate(&self, f: &str) -> Result<()> {
+        self.validate_fluid_and_swimmer(f)?;
+        self.validate_mesh(f)?;
+        self.validate_network(f)?;
+        self.validate_start(f)?;
+        self.validate_run(f)?;
+        Ok(())
+    }
+
+    /// The fluid and the swimmer's geometry and motor.
+    fn validate_fluid_and_swimmer(&self, f: &str) -> Result<()> {
         positive(
             f,
             "fluid.viscosity",
@@ -441,6 +451,11 @@ impl Config {
             s.epsilon,
             "regularization length in μm",
         )?;
+        Ok(())
+    }
+
+    /// The swimmer's meshes (generated or read).
+    fn validate_mesh(&self, f: &str) -> Result<()> {
         let m = &self.mesh;
         at_least(
             f,
@@ -450,6 +465,11 @@ impl Config {
         )?;
         at_least(f, "mesh.flagellum_around", m.flagellum_around, 3)?;
         at_least(f, "mesh.flagellum_along", m.flagellum_along, 1)?;
+        Ok(())
+    }
+
+    /// The network: lattice, links' law, regions, files, repulsion, contact, dissolution.
+    fn validate_network(&self, f: &str) -> Result<()> {
         let n = &self.network;
         for (k, v) in n.nodes.iter().enumerate() {
             at_least(f, &format!("network.nodes[{k}]"), *v, 1)?;
@@ -513,6 +533,23 @@ impl Config {
             n.dissolution_distance,
             "fraction of R_S",
         )?;
+        positive(
+            f,
+            "network.contact.retry_depth",
+            n.contact.retry_depth,
+            "depth in units of the repulsion decay length δ",
+        )?;
+        positive(
+            f,
+            "network.contact.stop_depth",
+            n.contact.stop_depth,
+            "depth in units of the repulsion decay length δ",
+        )?;
+        Ok(())
+    }
+
+    /// The swimmer's start.
+    fn validate_start(&self, f: &str) -> Result<()> {
         let st = &self.start;
         if st.position.iter().any(|v| !v.is_finite()) {
             return Err(Error::Config {
@@ -533,18 +570,11 @@ impl Config {
                 ),
             });
         }
-        positive(
-            f,
-            "network.contact.retry_depth",
-            n.contact.retry_depth,
-            "depth in units of the repulsion decay length δ",
-        )?;
-        positive(
-            f,
-            "network.contact.stop_depth",
-            n.contact.stop_depth,
-            "depth in units of the repulsion decay length δ",
-        )?;
+        Ok(())
+    }
+
+    /// Times, outputs, the integrator and the coupling.
+    fn validate_run(&self, f: &str) -> Result<()> {
         let r = &self.run;
         positive(f, "run.t_end", r.t_end, "time in s")?;
         positive(f, "run.output_interval", r.output_interval, "time in s")?;

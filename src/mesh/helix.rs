@@ -287,33 +287,55 @@ pub fn validate_params(p: &HelixParams) -> Result<()> {
     Ok(())
 }
 
-/// The flagellum mesh: `around`·(`along` + 1 + 2·`cap_rings`) + 2 vertices and twice as many
-/// elements less four.
-pub fn flagellum(params: &HelixParams) -> Result<Mesh> {
-    validate_params(params)?;
-    let c = Centreline::new(*params);
-    let r = 0.5 * params.diameter;
-    let (na, nz, nc) = (params.around, params.along, params.cap_rings);
-    let l = c.length_param();
-    let (_, n0, b0) = c.frame(0.0);
-    let (_, nl, bl) = c.frame(l);
-    let (t0, tl) = (c.tangent(0.0), c.tangent(l));
-    let (p0, pl) = (c.p(0.0), c.p(l));
+/// The tube and its two caps as charts: the point at chart coordinates (u, φ) — ζ along the
+/// centreline on the tube, the polar angle α from the pole on a cap.
+struct Surfaces {
+    c: Centreline,
+    r: f64,
+    frames: [(DVec3, DVec3, DVec3, DVec3); 2],
+}
 
-    let pos = |chart: Chart, u: f64, phi: f64| -> DVec3 {
+impl Surfaces {
+    fn new(params: &HelixParams) -> Self {
+        let c = Centreline::new(*params);
+        let l = c.length_param();
+        let end = |z: f64| {
+            let (_, n, b) = c.frame(z);
+            (c.p(z), c.tangent(z), n, b)
+        };
+        let frames = [end(0.0), end(l)];
+        Surfaces {
+            c,
+            r: 0.5 * params.diameter,
+            frames,
+        }
+    }
+
+    fn pos(&self, chart: Chart, u: f64, phi: f64) -> DVec3 {
+        let r = self.r;
         match chart {
             Chart::Tube => {
-                let (_, n, b) = c.frame(u);
-                c.p(u) + (n * phi.cos() + b * phi.sin()) * r
+                let (_, n, b) = self.c.frame(u);
+                self.c.p(u) + (n * phi.cos() + b * phi.sin()) * r
             }
             Chart::StartCap => {
+                let (p0, t0, n0, b0) = self.frames[0];
                 p0 + ((n0 * phi.cos() + b0 * phi.sin()) * u.sin() - t0 * u.cos()) * r
             }
-            Chart::EndCap => pl + ((nl * phi.cos() + bl * phi.sin()) * u.sin() + tl * u.cos()) * r,
+            Chart::EndCap => {
+                let (pl, tl, nl, bl) = self.frames[1];
+                pl + ((nl * phi.cos() + bl * phi.sin()) * u.sin() + tl * u.cos()) * r
+            }
         }
-    };
-    let cap_alpha = |k: usize| 0.5 * PI * (1.0 - k as f64 / (nc + 1) as f64);
+    }
+}
 
+/// The rings of vertices from the start cap through the tube to the end cap (vertex 0 is the
+/// start pole); returns them and the index of the end pole.
+fn rings(params: &HelixParams, c: &Centreline) -> (Vec<Ring>, usize) {
+    let (na, nz, nc) = (params.around, params.along, params.cap_rings);
+    let l = c.length_param();
+    let cap_alpha = |k: usize| 0.5 * PI * (1.0 - k as f64 / (nc + 1) as f64);
     let mut rings: Vec<Ring> = Vec::new();
     let mut first = 1; // vertex 0 is the start pole
     for k in (1..=nc).rev() {
@@ -355,53 +377,58 @@ pub fn flagellum(params: &HelixParams) -> Result<Mesh> {
         });
         first += na;
     }
-    let end_pole = first;
-    let nverts = end_pole + 1;
+    (rings, first)
+}
 
-    let phi_of = |ring: &Ring, m: f64| 2.0 * PI * (m + 0.5 * ring.stagger) / na as f64;
-    let coord = |ring: &Ring, chart: Chart| -> f64 {
+impl Ring {
+    /// φ of the ring's vertex `m` (fractional m between vertices).
+    fn phi(&self, m: f64, around: usize) -> f64 {
+        2.0 * PI * (m + 0.5 * self.stagger) / around as f64
+    }
+
+    /// The ring's coordinate in `chart`.
+    fn coord(&self, chart: Chart) -> f64 {
         match chart {
-            Chart::Tube => ring.tube_zeta.expect("tube band between tube rings"),
-            Chart::StartCap => ring.start_alpha.expect("start cap band on its rings"),
-            Chart::EndCap => ring.end_alpha.expect("end cap band on its rings"),
-        }
-    };
-
-    // Vertices.
-    let mut verts = vec![DVec3::ZERO; nverts];
-    verts[0] = pos(Chart::StartCap, 0.0, 0.0);
-    verts[end_pole] = pos(Chart::EndCap, 0.0, 0.0);
-    for ring in &rings {
-        let chart = if ring.tube_zeta.is_some() {
-            Chart::Tube
-        } else if ring.start_alpha.is_some() {
-            Chart::StartCap
-        } else {
-            Chart::EndCap
-        };
-        for m in 0..na {
-            verts[ring.first + m] = pos(chart, coord(ring, chart), phi_of(ring, m as f64));
+            Chart::Tube => self.tube_zeta.expect("tube band between tube rings"),
+            Chart::StartCap => self.start_alpha.expect("start cap band on its rings"),
+            Chart::EndCap => self.end_alpha.expect("end cap band on its rings"),
         }
     }
 
-    // Triangles, each with its chart and chart coordinates of its corners; a pole corner
-    // has no φ of its own (NaN) and takes the φ of the other end of an edge.
+    /// The chart the ring's vertices are placed on.
+    fn own_chart(&self) -> Chart {
+        if self.tube_zeta.is_some() {
+            Chart::Tube
+        } else if self.start_alpha.is_some() {
+            Chart::StartCap
+        } else {
+            Chart::EndCap
+        }
+    }
+}
+
+/// The linear triangles between the rings (pole fans at both ends), each with its chart and
+/// the chart coordinates of its corners; a pole corner has no φ of its own (NaN) and takes
+/// the φ of the other end of an edge.
+type CornerCharts = (Chart, [[f64; 2]; 3]);
+
+fn triangles(rings: &[Ring], na: usize, end_pole: usize) -> (Vec<[usize; 3]>, Vec<CornerCharts>) {
     let mut tris: Vec<[usize; 3]> = Vec::new();
-    let mut info: Vec<(Chart, [[f64; 2]; 3])> = Vec::new();
+    let mut info: Vec<CornerCharts> = Vec::new();
     let id = |ring: &Ring, m: usize| ring.first + m % na;
     // start pole fan
     {
         let ring = &rings[0];
         let chart = Chart::StartCap; // ring 0 is a cap ring, or the tube's rim (α = π/2)
-        let a = coord(ring, chart);
+        let a = ring.coord(chart);
         for m in 0..na {
             tris.push([0, id(ring, m + 1), id(ring, m)]);
             info.push((
                 chart,
                 [
                     [0.0, f64::NAN],
-                    [a, phi_of(ring, (m + 1) as f64)],
-                    [a, phi_of(ring, m as f64)],
+                    [a, ring.phi((m + 1) as f64, na)],
+                    [a, ring.phi(m as f64, na)],
                 ],
             ));
         }
@@ -415,59 +442,51 @@ pub fn flagellum(params: &HelixParams) -> Result<Mesh> {
         } else {
             Chart::Tube
         };
-        let (cl, cu) = (coord(lo, chart), coord(up, chart));
+        let (cl, cu) = (lo.coord(chart), up.coord(chart));
         for m in 0..na {
             let (fm, fm1) = (m as f64, (m + 1) as f64);
             tris.push([id(lo, m), id(lo, m + 1), id(up, m)]);
             info.push((
                 chart,
                 [
-                    [cl, phi_of(lo, fm)],
-                    [cl, phi_of(lo, fm1)],
-                    [cu, phi_of(up, fm)],
+                    [cl, lo.phi(fm, na)],
+                    [cl, lo.phi(fm1, na)],
+                    [cu, up.phi(fm, na)],
                 ],
             ));
             tris.push([id(lo, m + 1), id(up, m + 1), id(up, m)]);
             info.push((
                 chart,
                 [
-                    [cl, phi_of(lo, fm1)],
-                    [cu, phi_of(up, fm1)],
-                    [cu, phi_of(up, fm)],
+                    [cl, lo.phi(fm1, na)],
+                    [cu, up.phi(fm1, na)],
+                    [cu, up.phi(fm, na)],
                 ],
             ));
         }
     }
     {
         let ring = rings.last().expect("at least two tube rings");
-        let a = coord(ring, Chart::EndCap);
+        let a = ring.coord(Chart::EndCap);
         for m in 0..na {
             tris.push([id(ring, m), id(ring, m + 1), end_pole]);
             info.push((
                 Chart::EndCap,
                 [
-                    [a, phi_of(ring, m as f64)],
-                    [a, phi_of(ring, (m + 1) as f64)],
+                    [a, ring.phi(m as f64, na)],
+                    [a, ring.phi((m + 1) as f64, na)],
                     [0.0, f64::NAN],
                 ],
             ));
         }
     }
+    (tris, info)
+}
 
-    let mesh = quadratic_from_triangles(verts, &tris, |e, k| {
-        let (chart, cc) = &info[e];
-        let (a, b) = (cc[k], cc[(k + 1) % 3]);
-        let phi = if a[1].is_nan() {
-            b[1]
-        } else if b[1].is_nan() {
-            a[1]
-        } else {
-            0.5 * (a[1] + b[1])
-        };
-        pos(*chart, 0.5 * (a[0] + b[0]), phi)
-    });
+/// The mesh with its elements turned so that their normals point out (positive volume).
+fn outward(mesh: Mesh) -> Mesh {
     let (_, vol) = mesh.area_volume();
-    let mesh = if vol < 0.0 {
+    if vol < 0.0 {
         Mesh {
             nodes: mesh.nodes,
             elements: mesh
@@ -479,7 +498,40 @@ pub fn flagellum(params: &HelixParams) -> Result<Mesh> {
         }
     } else {
         mesh
-    };
+    }
+}
+
+/// The flagellum mesh: `around`·(`along` + 1 + 2·`cap_rings`) + 2 vertices and twice as many
+/// elements less four. Rings of vertices on the tube and its caps, linear triangles between
+/// them, then the quadratic elements with their mid-side nodes on the true surface.
+pub fn flagellum(params: &HelixParams) -> Result<Mesh> {
+    validate_params(params)?;
+    let surf = Surfaces::new(params);
+    let na = params.around;
+    let (rings, end_pole) = rings(params, &surf.c);
+    let mut verts = vec![DVec3::ZERO; end_pole + 1];
+    verts[0] = surf.pos(Chart::StartCap, 0.0, 0.0);
+    verts[end_pole] = surf.pos(Chart::EndCap, 0.0, 0.0);
+    for ring in &rings {
+        let chart = ring.own_chart();
+        for m in 0..na {
+            verts[ring.first + m] = surf.pos(chart, ring.coord(chart), ring.phi(m as f64, na));
+        }
+    }
+    let (tris, info) = triangles(&rings, na, end_pole);
+    let mesh = quadratic_from_triangles(verts, &tris, |e, k| {
+        let (chart, cc) = &info[e];
+        let (a, b) = (cc[k], cc[(k + 1) % 3]);
+        let phi = if a[1].is_nan() {
+            b[1]
+        } else if b[1].is_nan() {
+            a[1]
+        } else {
+            0.5 * (a[1] + b[1])
+        };
+        surf.pos(*chart, 0.5 * (a[0] + b[0]), phi)
+    });
+    let mesh = outward(mesh);
     mesh.validate("flagellum generator")?;
     Ok(mesh)
 }
