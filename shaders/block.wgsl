@@ -3,8 +3,8 @@
 // over the far-rule points p of the elements that contain n, with c_p = w_q J_q N_k(q)
 // (quadrature weight, area element, shape function of n). The CPU replaces the entries of
 // near and singular (target, element) pairs by its accurate integrals. One thread per
-// (target, node) pair. Only arithmetic and sqrt (see point_sums.wgsl).
-alias real = f32;
+// (target, node) pair. `real` and `stokeslet_factors` come from the prelude,
+// common/stokeslet.wgsl.
 
 struct Params {
     n_targets: u32,
@@ -37,10 +37,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var p = node_start[n]; p < node_start[n + 1u]; p++) {
         let d = x - vec3<real>(points[4u * p], points[4u * p + 1u], points[4u * p + 2u]);
         let c = points[4u * p + 3u];
-        let r2 = dot(d, d);
-        let s = r2 + eps2;
-        let h2 = c / (s * sqrt(s));
-        let h1 = (r2 + 2.0 * eps2) * h2;
+        let h = c * stokeslet_factors(dot(d, d), eps2);
+        let h1 = h.x;
+        let h2 = h.y;
         xx += h1 + d.x * d.x * h2;
         xy += d.x * d.y * h2;
         xz += d.x * d.z * h2;

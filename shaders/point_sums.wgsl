@@ -1,10 +1,7 @@
 // Velocities at many targets from many regularized point forces (SPEC §2):
 //   u_i = scale · Σ_j [ f_j (r² + 2ε²) + (f_j·d) d ] / (r² + ε²)^{3/2},  d = x_i − y_j,
 // scale = 1/(8πμ). One thread per target; sources are staged through workgroup memory in
-// tiles of WG. Only arithmetic and sqrt are used (exact in f64 on every backend; naga's f64
-// exp/log/pow/trigonometry are not, wgpu issue 6087).
-// The first line is replaced by `alias real = f64;` for the double-precision variant.
-alias real = f32;
+// tiles of WG. `real` and `stokeslet_factors` come from the prelude, common/stokeslet.wgsl.
 
 struct Params {
     n_targets: u32,
@@ -49,11 +46,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
         for (var k = 0u; k < count; k++) {
             let d = x - tile_pos[k];
             let f = tile_force[k];
-            let r2 = dot(d, d);
-            let s = r2 + eps2;
-            let h2 = 1.0 / (s * sqrt(s));
-            let h1 = (r2 + 2.0 * eps2) * h2;
-            acc += f * h1 + d * (dot(f, d) * h2);
+            let h = stokeslet_factors(dot(d, d), eps2);
+            acc += f * h.x + d * (dot(f, d) * h.y);
         }
         workgroupBarrier();
     }

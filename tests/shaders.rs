@@ -28,11 +28,15 @@ fn every_kernel_compiles_in_f32_and_f64() {
     assert!(all.len() >= 2);
     for (name, src) in &all {
         assert!(
-            src.contains("alias real = f32;"),
-            "{name}: the precision alias line is missing"
+            !src.contains("alias real"),
+            "{name}: the precision alias belongs to the shared prelude"
         );
         for p in [Precision::F32, Precision::F64] {
             let text = p.shader(src);
+            assert!(
+                text.contains(&format!("alias real = {};", p.name())),
+                "{name}: the prelude's precision alias is missing"
+            );
             let module = naga::front::wgsl::parse_str(&text)
                 .unwrap_or_else(|e| panic!("{name} ({}): {}", p.name(), e.emit_to_string(&text)));
             let mut v = naga::valid::Validator::new(
@@ -51,7 +55,12 @@ fn no_kernel_uses_functions_that_are_wrong_in_f64() {
         "exp", "exp2", "log", "log2", "pow", "sin", "cos", "tan", "tanh", "sinh", "cosh", "asin",
         "acos", "atan", "atan2",
     ];
-    for (name, src) in shaders() {
+    let mut all = shaders();
+    all.push((
+        "common/stokeslet.wgsl (the prelude)".into(),
+        swimnet::backend::gpu::PRELUDE.into(),
+    ));
+    for (name, src) in all {
         for (ln, line) in src.lines().enumerate() {
             let code = line.split("//").next().unwrap();
             let bytes = code.as_bytes();

@@ -20,6 +20,10 @@ use std::sync::Arc;
 use crate::error::{Error, Result};
 
 /// Floating-point precision of the kernels.
+
+/// The prelude of every kernel (see [`Precision::shader`]).
+pub const PRELUDE: &str = include_str!("../../../shaders/common/stokeslet.wgsl");
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
     F32,
@@ -39,12 +43,15 @@ impl Precision {
             Precision::F64 => 8,
         }
     }
-    /// The shader text with `real` aliased to this precision.
+    /// A kernel's full text: the shared prelude (shaders/common/stokeslet.wgsl: the scalar
+    /// type `real`, aliased to this precision, and the regularized Stokeslet) before the
+    /// kernel's own `source`.
     pub fn shader(self, source: &str) -> String {
-        match self {
-            Precision::F32 => source.to_string(),
-            Precision::F64 => source.replacen("alias real = f32;", "alias real = f64;", 1),
-        }
+        let prelude = match self {
+            Precision::F32 => PRELUDE.to_string(),
+            Precision::F64 => PRELUDE.replacen("alias real = f32;", "alias real = f64;", 1),
+        };
+        format!("{prelude}\n{source}")
     }
     pub fn bytes(self, v: &[f64]) -> Vec<u8> {
         match self {
