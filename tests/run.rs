@@ -263,3 +263,48 @@ fn no_adapter_gpu_is_refused_and_auto_takes_the_cpu() {
         "{text}"
     );
 }
+
+/// The readers of `output` read back what the run wrote: the resolved config, every row of
+/// the time series (to the 11 digits written, checked against the file's own text), the
+/// summary, the snapshot index; and a folder that is not a run is refused by name.
+#[test]
+fn a_run_folder_reads_back_with_the_code_that_wrote_it() {
+    use swimnet::output::summary::Status;
+    use swimnet::output::timeseries;
+    use swimnet::output::RunDir;
+    let d = common::tempdir();
+    let cfg = write_config(d.path(), CONFIG);
+    let a = d.path().join("a");
+    let out = swimnet(&["run", &cfg, "--out", a.to_str().unwrap(), "-q"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let run = RunDir::open(&a).unwrap();
+    let c = run.config().unwrap().config;
+    assert_eq!((c.network.nodes, c.run.t_end), ([2, 4, 4], 0.04));
+    let s = run.summary().unwrap();
+    assert_eq!(s.status, Status::Completed);
+    assert_eq!(s.t_s, 0.04);
+    let rows = run.timeseries().unwrap();
+    assert_eq!(rows.len() as u64, s.rows);
+    assert_eq!(rows.len(), 11, "t = 0, 0.004, …, 0.04");
+    let text = fs::read_to_string(a.join("timeseries.csv")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], timeseries::header());
+    for (row, line) in rows.iter().zip(&lines[1..]) {
+        assert_eq!(&timeseries::format_row(row), line);
+    }
+    assert!((rows[10].t - 0.04).abs() < 1e-12);
+    assert_eq!(rows[10].links_destroyed, s.links_destroyed);
+    let snaps = run.snapshots().unwrap();
+    let times: Vec<f64> = snaps.list.iter().map(|(t, _)| *t).collect();
+    assert_eq!(times.len(), 3, "{times:?}");
+    for (t, id) in &snaps.list {
+        assert!(a.join(format!("vtk/swimmer_{id}.vtu")).exists(), "{t}");
+        assert!(a.join(format!("vtk/network_{id}.vtu")).exists(), "{t}");
+    }
+    let e = RunDir::open(d.path()).unwrap_err().to_string();
+    assert!(e.contains("not a swimnet run folder"), "{e}");
+}

@@ -19,10 +19,10 @@ use std::sync::Arc;
 
 use crate::error::{Error, Result};
 
-/// Floating-point precision of the kernels.
-
 /// The prelude of every kernel (see [`Precision::shader`]).
 pub const PRELUDE: &str = include_str!("../../../shaders/common/stokeslet.wgsl");
+
+/// Floating-point precision of the kernels.
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
