@@ -356,6 +356,24 @@ fn tracers_leave_the_swimmer_newtonian_and_follow_its_flow() {
     let newt = sys.newtonian().unwrap().rotated(c.rotation);
     assert!((s.velocity - newt.velocity).length() < 1e-10 * newt.velocity.length());
     assert!((s.body_rate - newt.body_rate).length() < 1e-10 * newt.body_rate.length());
+    // Without anchors there is no f_A: both readings of the paper's equation (13) are the same
+    // model, exactly, on the fast and on the dense path.
+    let mut printed = system(model.clone(), &net);
+    printed.anchor_flow = swimnet::solve::AnchorFlow::AnchorsAndSwimmer;
+    let p = fast(&mut printed, &c);
+    assert_eq!(p.node_velocity, s.node_velocity);
+    assert_eq!(
+        (p.velocity, p.body_rate, p.motor_rate),
+        (s.velocity, s.body_rate, s.motor_rate)
+    );
+    let (da, _) = sys
+        .solve_dense(&CpuEvaluator::default(), &instant(&c))
+        .unwrap();
+    let (dp, _) = printed
+        .solve_dense(&CpuEvaluator::default(), &instant(&c))
+        .unwrap();
+    assert_eq!(da.node_velocity, dp.node_velocity);
+    assert_eq!((da.velocity, da.motor_rate), (dp.velocity, dp.motor_rate));
     // Each tracer moves with the Newtonian swimmer's flow at its position.
     let lab = model.transformed(c.rotation, c.centre);
     let mut u = vec![DVec3::ZERO; c.pos.len()];
