@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::mesh::vtk::{self, Field};
 use crate::output::checkpoint::Checkpoint;
 use crate::output::progress::Progress;
-use crate::output::run_dir::{resolved_config, NewRunDir, RunLog};
+use crate::output::run_dir::{resolved_config, NewRunDir, RunLock, RunLog};
 use crate::output::snapshots::Snapshots;
 use crate::output::summary::{Status, Summary};
 use crate::output::timeseries::TimeSeriesWriter;
@@ -32,6 +32,8 @@ pub struct RunOptions {
 /// What the loop keeps between steps (and in checkpoints) besides the simulation.
 struct Driver {
     run: RunDir,
+    /// Held while the loop runs (released when the driver is dropped).
+    _lock: RunLock,
     next_output: u64,
     next_vtk: u64,
     next_checkpoint: u64,
@@ -58,11 +60,12 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
         },
         new.cached_reference(),
     )?;
-    let run = new.create(&text, &sim.reference)?;
+    let (run, lock) = new.create(&text, &sim.reference)?;
     let timeseries = TimeSeriesWriter::create(&run.timeseries_path())?;
     let log = run.log(false)?;
     let mut d = Driver {
         run,
+        _lock: lock,
         next_output: 0,
         next_vtk: 0,
         next_checkpoint: 1,
@@ -102,6 +105,7 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
 pub fn resume(dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
     let run = RunDir::at(dir);
     let ck = run.checkpoint()?;
+    let lock = RunLock::take(dir)?;
     let ck_path = run.checkpoint_path();
     let source = ck_path.display().to_string();
     let config = Config::from_toml(&ck.config, &source)?;
@@ -135,6 +139,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
     let log = run.log(true)?;
     let mut d = Driver {
         run,
+        _lock: lock,
         next_output: ck.next_output,
         next_vtk: ck.next_vtk,
         next_checkpoint: ck.next_checkpoint,

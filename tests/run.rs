@@ -308,3 +308,44 @@ fn a_run_folder_reads_back_with_the_code_that_wrote_it() {
     let e = RunDir::open(d.path()).unwrap_err().to_string();
     assert!(e.contains("not a swimnet run folder"), "{e}");
 }
+
+/// Two processes never run in one folder: a folder whose lock is held (here: by a process on
+/// another host) is refused, naming the lock file; a lock left by a killed run (its process
+/// is gone) does not block `resume` (covered by the kill test above); after a run ends its
+/// lock is gone.
+#[test]
+fn a_folder_in_use_by_another_process_is_refused() {
+    let d = common::tempdir();
+    let cfg = write_config(d.path(), CONFIG);
+    let a = d.path().join("a");
+    let out = swimnet(&["run", &cfg, "--out", a.to_str().unwrap(), "-q"]);
+    assert!(out.status.success());
+    assert!(
+        !a.join(".swimnet-lock").exists(),
+        "the lock goes with the run"
+    );
+    fs::write(a.join(".swimnet-lock"), "12345 some-other-host\n").unwrap();
+    for args in [
+        vec!["resume", a.to_str().unwrap(), "-q"],
+        vec!["run", &cfg, "--out", a.to_str().unwrap(), "--force", "-q"],
+    ] {
+        let out = swimnet(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains("in use by another swimnet process")
+                && err.contains("12345 some-other-host")
+                && err.contains(".swimnet-lock"),
+            "{err}"
+        );
+    }
+    // The refused --force run left the earlier run as it was.
+    assert!(a.join("summary.json").exists());
+    fs::remove_file(a.join(".swimnet-lock")).unwrap();
+    let out = swimnet(&["resume", a.to_str().unwrap(), "-q"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -17,6 +17,9 @@ use crate::sim::metrics::{NewtonianRef, Row};
 /// The mark a run folder carries (an empty file), so that swimnet recognizes its own folders.
 pub const MARKER: &str = ".swimnet-run";
 
+/// The lock of a folder while a process runs in it (its process id and host).
+pub const LOCK: &str = ".swimnet-lock";
+
 /// The files and folders a run writes in its folder.
 pub const RUN_FILES: &[&str] = &[
     "config.toml",
@@ -157,8 +160,10 @@ impl NewRunDir {
 
     /// Clear an earlier run's files, make the folder with its mark, the resolved config and
     /// the Newtonian reference.
-    pub fn create(self, config_toml: &str, reference: &NewtonianRef) -> Result<RunDir> {
+    pub fn create(self, config_toml: &str, reference: &NewtonianRef) -> Result<(RunDir, RunLock)> {
         let dir = &self.path;
+        io(dir, std::fs::create_dir_all(dir))?;
+        let lock = RunLock::take(dir)?;
         if self.replace {
             for f in RUN_FILES.iter().filter(|f| **f != "vtk") {
                 let _ = std::fs::remove_file(dir.join(f));
@@ -177,7 +182,7 @@ impl NewRunDir {
                 .expect("serializes")
                 .as_bytes(),
         )?;
-        Ok(run)
+        Ok((run, lock))
     }
 }
 
@@ -210,7 +215,7 @@ impl RunDir {
     }
 
     /// The folder as a run folder without checking it (resume checks its checkpoint).
-    pub(crate) fn at(dir: &Path) -> Self {
+    pub fn at(dir: &Path) -> Self {
         RunDir {
             path: dir.to_path_buf(),
         }
@@ -297,6 +302,85 @@ impl RunDir {
             io(&path, File::create(&path))?
         };
         Ok(RunLog { file })
+    }
+}
+
+/// The claim of a run folder by one process: `.swimnet-lock`, created exclusively, holding
+/// the process id and the host; removed when the run ends (dropped). A lock left by a
+/// process that no longer exists on this host (a killed run) is taken over; one held by a
+/// live process, or by another host, refuses the run with a message naming it.
+#[derive(Debug)]
+pub struct RunLock {
+    path: PathBuf,
+}
+
+fn host() -> String {
+    std::fs::read_to_string("/etc/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|h| h.trim().to_string())
+        .filter(|h| !h.is_empty())
+        .unwrap_or_else(|| "unknown-host".into())
+}
+
+/// Whether process `pid` is alive on this host (Linux: /proc; elsewhere assumed alive, so
+/// that a lock is never stolen there).
+fn alive(pid: u32) -> bool {
+    if Path::new("/proc/self").exists() {
+        Path::new(&format!("/proc/{pid}")).exists()
+    } else {
+        true
+    }
+}
+
+impl RunLock {
+    /// Claim `dir` for this process.
+    pub fn take(dir: &Path) -> Result<Self> {
+        let path = dir.join(LOCK);
+        let me = format!("{} {}\n", std::process::id(), host());
+        for _ in 0..2 {
+            match OpenOptions::new().write(true).create_new(true).open(&path) {
+                Ok(mut f) => {
+                    io(&path, f.write_all(me.as_bytes()))?;
+                    io(&path, f.sync_all())?;
+                    return Ok(RunLock { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let held = std::fs::read_to_string(&path).unwrap_or_default();
+                    let mut it = held.split_whitespace();
+                    let pid = it.next().and_then(|p| p.parse::<u32>().ok());
+                    let their_host = it.next().unwrap_or("");
+                    let stale = match pid {
+                        Some(p) => their_host == host() && !alive(p),
+                        None => false,
+                    };
+                    if !stale {
+                        return Err(Error::invalid(
+                            "run directory",
+                            format!(
+                                "{} is in use by another swimnet process ({}, per {}); if no \
+                                 such process runs, remove that file",
+                                dir.display(),
+                                held.trim(),
+                                path.display()
+                            ),
+                        ));
+                    }
+                    let _ = std::fs::remove_file(&path);
+                }
+                Err(e) => return Err(Error::io(&path, e)),
+            }
+        }
+        Err(Error::invalid(
+            "run directory",
+            format!("{}: could not take {LOCK}", dir.display()),
+        ))
+    }
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
     }
 }
 
