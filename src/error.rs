@@ -92,3 +92,24 @@ impl Error {
 }
 
 pub type Result<T> = std::result::Result<T, Error>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn context_is_put_inside_the_message_not_around_it() {
+        let e = Error::Solve("the anchor forces are not finite".into()).context("at t = 1 s");
+        assert_eq!(
+            e.to_string(),
+            "solve failed: at t = 1 s: the anchor forces are not finite"
+        );
+        let g = Error::Gpu("the GPU device is lost".into()).context("at t = 1 s");
+        assert_eq!(
+            g.to_string(),
+            "GPU failure: at t = 1 s: the GPU device is lost"
+        );
+        let io = Error::io("f.csv", std::io::Error::other("disk full")).context("at t = 1 s");
+        assert_eq!(io.to_string(), "f.csv: disk full");
+    }
+}
