@@ -349,3 +349,38 @@ fn a_folder_in_use_by_another_process_is_refused() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// The same config and backend give the same numbers with any number of threads: the
+/// demo's swimmer and lattice to t = 0.2 s with one and with two rayon threads write
+/// byte-identical time series. (Before the per-instant dense products and anchor solves were
+/// made sequential, faer's thread-count-dependent splitting made these runs differ from
+/// t ≈ 0.15 s on, at ~1e-9 relative.)
+#[test]
+fn the_thread_count_does_not_change_the_numbers() {
+    let d = common::tempdir();
+    let text = "[mesh]\nbody_vertices = 42\nflagellum_around = 4\nflagellum_along = 26\n\n\
+                [network]\nnodes = [3, 6, 6]\n\n[run]\nt_end = 0.2\noutput_interval = 0.005\n\
+                vtk_interval = 0.0\ncheckpoint_interval = 0.0\nbackend = \"cpu\"\n\n\
+                [run.ode]\nrtol = 1e-5\natol = 1e-7\n";
+    let cfg = write_config(d.path(), text);
+    let mut series = Vec::new();
+    for threads in ["1", "2"] {
+        let out_dir = d.path().join(format!("t{threads}"));
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_swimnet"))
+            .args(["run", &cfg, "--out", out_dir.to_str().unwrap(), "-q"])
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        series.push(fs::read_to_string(out_dir.join("timeseries.csv")).unwrap());
+    }
+    assert_eq!(series[0].lines().count(), 42);
+    assert!(
+        series[0] == series[1],
+        "the time series differ with 1 and 2 threads"
+    );
+}

@@ -183,14 +183,21 @@ impl AnchorBasis {
         let n3 = self.q.nrows();
         assert_eq!(3 * du.len(), n3, "one velocity per swimmer node");
         let flat: Vec<f64> = du.iter().flat_map(|u| u.to_array()).collect();
-        let v = faer::ColRef::from_slice(&flat);
-        let c = self.q.transpose() * v;
-        let discarded = (v - &self.q * &c).norm_l2();
+        let v = faer::MatRef::from_column_major_slice(&flat, n3, 1);
+        // Products on the calling thread (Par::Seq): faer's operators take the global
+        // parallelism, whose split changes the last bits with the thread count.
+        let product = |a: faer::MatRef<'_, f64>, b: faer::MatRef<'_, f64>| {
+            let mut out = Mat::<f64>::zeros(a.nrows(), b.ncols());
+            faer::linalg::matmul::matmul(&mut out, faer::Accum::Replace, a, b, 1.0, faer::Par::Seq);
+            out
+        };
+        let c = product(self.q.transpose(), v);
+        let discarded = (v.col(0) - product(self.q.as_ref(), c.as_ref()).col(0)).norm_l2();
         if discarded.is_nan() || discarded > allowed {
             return false;
         }
-        let dx = &self.r * &c;
-        for (xi, d) in x.iter_mut().zip(dx.iter()) {
+        let dx = product(self.r.as_ref(), c.as_ref());
+        for (xi, d) in x.iter_mut().zip(dx.col(0).iter()) {
             *xi += d;
         }
         true

@@ -48,7 +48,7 @@ impl AnchorSide<'_> {
             let v = r * (self.known[i / 3] + scratch[i / 3]);
             -v[i % 3]
         });
-        let x = self.lu.solve(&rhs);
+        let x = lu_solve_sequential(self.lu, rhs);
         let rt = r.transpose();
         let (mut diff, mut norm) = (0.0, 0.0);
         for (k, f) in fa.iter_mut().enumerate() {
@@ -79,6 +79,32 @@ pub(super) struct Scratch {
     free_pos: Vec<DVec3>,
     fa_old: Vec<DVec3>,
     dfa: Vec<DVec3>,
+}
+
+/// `lu⁻¹ · rhs` on the calling thread. faer's own `solve` takes the global parallelism,
+/// which splits the work by the number of threads and so changes the last bits with it: the
+/// per-instant dense work is kept sequential so that a run gives the same numbers with any
+/// thread count (the N×M sums, parallel per target, are exact in any split).
+fn lu_solve_sequential(lu: &PartialPivLu<f64>, mut rhs: Mat<f64>) -> Mat<f64> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::lu::partial_pivoting::solve;
+    let n = rhs.nrows();
+    let k = rhs.ncols();
+    let mut mem = MemBuffer::new(solve::solve_in_place_scratch::<usize, f64>(
+        n,
+        k,
+        faer::Par::Seq,
+    ));
+    solve::solve_in_place_with_conj(
+        lu.L(),
+        lu.U(),
+        lu.P(),
+        faer::Conj::No,
+        rhs.as_mut(),
+        faer::Par::Seq,
+        MemStack::new(&mut mem),
+    );
+    rhs
 }
 
 impl CoupledSystem {
