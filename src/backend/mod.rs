@@ -109,12 +109,6 @@ impl From<PrecisionChoice> for String {
     }
 }
 
-impl std::fmt::Display for BackendChoice {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
 /// Where a block's rows are evaluated.
 #[derive(Clone, Copy, Debug)]
 pub enum Targets<'a> {
