@@ -22,5 +22,6 @@ pub mod setup;
 pub mod sim;
 pub mod solve;
 pub mod surface;
+pub mod sweep;
 
 pub use error::{Error, Result};

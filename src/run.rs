@@ -49,6 +49,17 @@ struct Driver {
 /// Start a run of `cfg` in `dir`. Everything is set up (and every input checked) before the
 /// folder is touched, so a refused run leaves nothing behind.
 pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
+    start_locked(cfg, dir, opts, None)
+}
+
+/// [`start`] in a folder whose lock the caller already holds (a sweep's claim of a case), or
+/// taking the lock itself (`None`).
+pub fn start_locked(
+    cfg: LoadedConfig,
+    dir: &Path,
+    opts: &RunOptions,
+    held: Option<RunLock>,
+) -> Result<PathBuf> {
     let new = NewRunDir::check(dir, opts.force)?;
     let config = resolved_config(&cfg);
     let text = config.to_toml();
@@ -60,7 +71,7 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
         },
         new.cached_reference(),
     )?;
-    let (run, lock) = new.create(&text, &sim.reference)?;
+    let (run, lock) = new.create(&text, &sim.reference, held)?;
     let timeseries = TimeSeriesWriter::create(&run.timeseries_path())?;
     let log = run.log(false)?;
     let mut d = Driver {
@@ -103,9 +114,17 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
 
 /// Continue the run in `dir` from its checkpoint.
 pub fn resume(dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
+    resume_locked(dir, opts, None)
+}
+
+/// [`resume`] in a folder whose lock the caller already holds, or taking it (`None`).
+pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Result<PathBuf> {
     let run = RunDir::at(dir);
     let ck = run.checkpoint()?;
-    let lock = RunLock::take(dir)?;
+    let lock = match held {
+        Some(l) => l.for_folder(dir)?,
+        None => RunLock::take(dir)?,
+    };
     let ck_path = run.checkpoint_path();
     let source = ck_path.display().to_string();
     let config = Config::from_toml(&ck.config, &source)?;

@@ -1,12 +1,14 @@
 //! The command line: one file per subcommand; errors are returned to main, which prints them.
 
 pub mod bench;
+pub mod collect;
 pub mod info;
 pub mod mesh;
 pub mod network;
 pub mod newtonian;
 pub mod resistance;
 pub mod run;
+pub mod sweep;
 
 use clap::{Parser, Subcommand};
 
@@ -37,6 +39,10 @@ pub enum Command {
     Resume(run::ResumeArgs),
     /// List the GPU adapters wgpu sees and which one a run would take.
     Info(info::Args),
+    /// Run a grid of cases (a sweep file) here or as a SLURM job array; `sweep status DIR`.
+    Sweep(Box<sweep::Args>),
+    /// Gather the summaries of a sweep's cases into DIR/summary.csv.
+    Collect(collect::Args),
     /// Time the right-hand side (fast and brute-force paths) and project a whole run.
     Bench(bench::Args),
 }
@@ -50,6 +56,8 @@ pub fn run(cli: Cli) -> swimnet::Result<()> {
         Some(Command::Run(a)) => run::run(a),
         Some(Command::Resume(a)) => run::resume_cmd(a),
         Some(Command::Bench(a)) => bench::run(a),
+        Some(Command::Sweep(a)) => sweep::run(*a),
+        Some(Command::Collect(a)) => collect::run(a),
         Some(Command::Info(a)) => info::run(a),
         None => run::demo(),
     }

@@ -79,10 +79,12 @@ impl NewRunDir {
             path: dir.to_path_buf(),
             replace: false,
         });
+        // The lock alone (a caller that claimed the folder first) does not make it a run's.
         let entries: Vec<String> = match std::fs::read_dir(dir) {
             Ok(rd) => rd
                 .filter_map(|e| e.ok())
                 .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n != LOCK)
                 .collect(),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return fresh,
             Err(e) if dir.is_file() => {
@@ -160,10 +162,19 @@ impl NewRunDir {
 
     /// Clear an earlier run's files, make the folder with its mark, the resolved config and
     /// the Newtonian reference.
-    pub fn create(self, config_toml: &str, reference: &NewtonianRef) -> Result<(RunDir, RunLock)> {
+    /// `held`: the folder's lock, taken earlier by the caller (None: taken here).
+    pub fn create(
+        self,
+        config_toml: &str,
+        reference: &NewtonianRef,
+        held: Option<RunLock>,
+    ) -> Result<(RunDir, RunLock)> {
         let dir = &self.path;
         io(dir, std::fs::create_dir_all(dir))?;
-        let lock = RunLock::take(dir)?;
+        let lock = match held {
+            Some(l) => l.for_folder(dir)?,
+            None => RunLock::take(dir)?,
+        };
         if self.replace {
             for f in RUN_FILES.iter().filter(|f| **f != "vtk") {
                 let _ = std::fs::remove_file(dir.join(f));
@@ -333,7 +344,42 @@ fn alive(pid: u32) -> bool {
     }
 }
 
+/// What a lock file says about its holder: Some(its text) while the holder may be alive (a
+/// live process here, or any process on another host), None for a stale lock.
+fn live_holder(path: &Path) -> Option<String> {
+    let held = std::fs::read_to_string(path).ok()?;
+    let mut it = held.split_whitespace();
+    let pid = it.next().and_then(|p| p.parse::<u32>().ok());
+    let their_host = it.next().unwrap_or("");
+    let stale = match pid {
+        Some(p) => their_host == host() && !alive(p),
+        None => false,
+    };
+    (!stale).then(|| held.trim().to_string())
+}
+
 impl RunLock {
+    /// Who holds the lock of `dir` (None when nobody does, or its holder is dead).
+    pub fn holder(dir: &Path) -> Option<String> {
+        live_holder(&dir.join(LOCK))
+    }
+
+    /// This lock, checked to be the lock of `dir`.
+    pub fn for_folder(self, dir: &Path) -> Result<Self> {
+        if self.path == dir.join(LOCK) {
+            Ok(self)
+        } else {
+            Err(Error::invalid(
+                "run directory",
+                format!(
+                    "{} was given the lock {} of another folder",
+                    dir.display(),
+                    self.path.display()
+                ),
+            ))
+        }
+    }
+
     /// Claim `dir` for this process.
     pub fn take(dir: &Path) -> Result<Self> {
         let path = dir.join(LOCK);
@@ -346,22 +392,15 @@ impl RunLock {
                     return Ok(RunLock { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let held = std::fs::read_to_string(&path).unwrap_or_default();
-                    let mut it = held.split_whitespace();
-                    let pid = it.next().and_then(|p| p.parse::<u32>().ok());
-                    let their_host = it.next().unwrap_or("");
-                    let stale = match pid {
-                        Some(p) => their_host == host() && !alive(p),
-                        None => false,
-                    };
-                    if !stale {
+                    let live = live_holder(&path);
+                    if let Some(held) = live {
                         return Err(Error::invalid(
                             "run directory",
                             format!(
                                 "{} is in use by another swimnet process ({}, per {}); if no \
                                  such process runs, remove that file",
                                 dir.display(),
-                                held.trim(),
+                                held,
                                 path.display()
                             ),
                         ));

@@ -1,0 +1,16 @@
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The sweep folder.
+    pub dir: PathBuf,
+}
+
+pub fn run(a: Args) -> swimnet::Result<()> {
+    let n = swimnet::sweep::collect::collect(&a.dir)?;
+    println!(
+        "wrote {} ({n} cases)",
+        a.dir.join(swimnet::sweep::collect::SUMMARY_CSV).display()
+    );
+    Ok(())
+}
