@@ -475,10 +475,12 @@ mod tests {
         ids.dedup();
         assert_eq!(ids.len(), 12);
         let cases = s.cases().unwrap();
-        assert_eq!(cases[5].config.config.network.stiffness, 2.5);
-        assert!(cases[5].config.config.network.viscosity.is_infinite());
-        assert!(!cases[4].config.config.network.dissolution);
-        assert!(cases[5].config.config.network.dissolution);
+        // Case 7 = (1, 1, 1) in the axes' digits: E = 2.5, η = ∞, dissolution on.
+        assert_eq!(cases[7].config.config.network.stiffness, 2.5);
+        assert!(cases[7].config.config.network.viscosity.is_infinite());
+        assert!(cases[7].config.config.network.dissolution);
+        assert!(!cases[6].config.config.network.dissolution);
+        assert_eq!(cases[5].config.config.network.viscosity, 1.0);
     }
 
     #[test]
@@ -493,7 +495,7 @@ mod tests {
     #[test]
     fn empty_or_contradictory_grids_are_refused() {
         let msg = |t: &str| parse(t).unwrap_err().to_string();
-        assert!(msg("base = \"x\"\n").contains("no [grid]"));
+        assert!(msg("[set]\n\"run.t_end\" = 1\n").contains("no [grid]"));
         assert!(msg("[grid]\n").contains("[grid] is empty"));
         assert!(msg("[grid]\n\"network.stiffness\" = []\n").contains("at least one value"));
         assert!(msg("[grid]\n\"network.stiffness\" = [1, 1]\n").contains("listed twice"));
