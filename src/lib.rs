@@ -15,6 +15,7 @@ pub mod mesh;
 pub mod network;
 pub mod ode;
 pub mod output;
+pub mod plot;
 pub mod quadrature;
 pub mod rng;
 pub mod run;

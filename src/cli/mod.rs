@@ -6,6 +6,7 @@ pub mod info;
 pub mod mesh;
 pub mod network;
 pub mod newtonian;
+pub mod plot;
 pub mod resistance;
 pub mod run;
 pub mod sweep;
@@ -43,6 +44,8 @@ pub enum Command {
     Sweep(Box<sweep::Args>),
     /// Gather the summaries of a sweep's cases into DIR/summary.csv.
     Collect(collect::Args),
+    /// Figures (PNG and SVG) of a run, of several runs, or of a sweep.
+    Plot(plot::Args),
     /// Time the right-hand side (fast and brute-force paths) and project a whole run.
     Bench(bench::Args),
 }
@@ -58,6 +61,7 @@ pub fn run(cli: Cli) -> swimnet::Result<()> {
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::Sweep(a)) => sweep::run(*a),
         Some(Command::Collect(a)) => collect::run(a),
+        Some(Command::Plot(a)) => plot::run(a),
         Some(Command::Info(a)) => info::run(a),
         None => run::demo(),
     }

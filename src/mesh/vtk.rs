@@ -184,3 +184,147 @@ pub fn swimmer_grid(mesh: &Mesh, n_body_elements: usize) -> Grid<'_> {
     ));
     g
 }
+
+/// A .vtu file as [`Grid::to_string_vtu`] writes it, read back (for `swimnet plot`): points,
+/// cells, and the scalar and vector data by name (vectors flattened, three per entry).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VtuData {
+    pub points: Vec<DVec3>,
+    pub cells: Vec<(u8, Vec<usize>)>,
+    pub point_data: Vec<(String, Vec<f64>)>,
+    pub cell_data: Vec<(String, Vec<f64>)>,
+}
+
+impl VtuData {
+    /// A cell field by name.
+    pub fn cell(&self, name: &str) -> Option<&[f64]> {
+        self.cell_data
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.as_slice())
+    }
+
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| crate::Error::io(path, e))?;
+        Self::parse(&text).map_err(|m| crate::Error::mesh(path.display().to_string(), m))
+    }
+
+    /// Parse the ASCII VTU of this module (any DataArray order; ascii format only).
+    pub fn parse(text: &str) -> std::result::Result<Self, String> {
+        let mut out = VtuData::default();
+        let mut section = "";
+        let mut conn: Vec<usize> = Vec::new();
+        let mut offsets: Vec<usize> = Vec::new();
+        let mut types: Vec<u8> = Vec::new();
+        let mut rest = text;
+        while let Some(open) = rest.find('<') {
+            let close = rest[open..].find('>').ok_or("an unterminated tag")? + open;
+            let tag = &rest[open + 1..close];
+            rest = &rest[close + 1..];
+            for s in ["PointData", "CellData", "Points", "Cells"] {
+                if tag == s || tag.starts_with(&format!("{s} ")) {
+                    section = s;
+                }
+            }
+            if !tag.starts_with("DataArray") {
+                continue;
+            }
+            if !tag.contains("format=\"ascii\"") {
+                return Err(format!("<{tag}>: only ascii data arrays are read"));
+            }
+            let name = tag
+                .split("Name=\"")
+                .nth(1)
+                .and_then(|s| s.split('"').next())
+                .unwrap_or("")
+                .to_string();
+            let end = rest
+                .find("</DataArray>")
+                .ok_or("a DataArray without its end")?;
+            let body = &rest[..end];
+            rest = &rest[end..];
+            let numbers = || -> std::result::Result<Vec<f64>, String> {
+                body.split_whitespace()
+                    .map(|w| {
+                        w.parse::<f64>()
+                            .map_err(|_| format!("{name:?}: {w:?} is not a number"))
+                    })
+                    .collect()
+            };
+            match (section, name.as_str()) {
+                ("Points", _) => {
+                    let v = numbers()?;
+                    if v.len() % 3 != 0 {
+                        return Err("points: not a multiple of three coordinates".into());
+                    }
+                    out.points = v.chunks(3).map(|c| DVec3::new(c[0], c[1], c[2])).collect();
+                }
+                ("Cells", "connectivity") => {
+                    conn = numbers()?.iter().map(|&x| x as usize).collect()
+                }
+                ("Cells", "offsets") => offsets = numbers()?.iter().map(|&x| x as usize).collect(),
+                ("Cells", "types") => types = numbers()?.iter().map(|&x| x as u8).collect(),
+                ("PointData", _) => out.point_data.push((name.clone(), numbers()?)),
+                ("CellData", _) => out.cell_data.push((name.clone(), numbers()?)),
+                _ => {}
+            }
+        }
+        if offsets.len() != types.len() {
+            return Err(format!(
+                "{} cell offsets but {} cell types",
+                offsets.len(),
+                types.len()
+            ));
+        }
+        let mut start = 0;
+        for (&end, &t) in offsets.iter().zip(&types) {
+            if end < start || end > conn.len() {
+                return Err(format!(
+                    "cell offset {end} outside the connectivity ({} entries)",
+                    conn.len()
+                ));
+            }
+            let nodes = conn[start..end].to_vec();
+            if nodes.iter().any(|&n| n >= out.points.len()) {
+                return Err(format!(
+                    "a cell refers to a point beyond the {} points",
+                    out.points.len()
+                ));
+            }
+            out.cells.push((t, nodes));
+            start = end;
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_vtu_reads_back() {
+        let points = [
+            DVec3::new(0.0, 1.0, 2.0),
+            DVec3::new(-1.5e-3, 2.0, 3.0),
+            DVec3::new(7.0, 8.0, 9.25),
+        ];
+        let g = Grid {
+            title: "t",
+            points: &points,
+            cells: vec![(VTK_LINE, vec![0, 1]), (VTK_LINE, vec![1, 2])],
+            point_data: vec![Field::Scalar("anchored", vec![1.0, 0.0, 1.0])],
+            cell_data: vec![
+                Field::Scalar("stretch", vec![1.25, 0.5]),
+                Field::Scalar("intact", vec![1.0, 0.0]),
+            ],
+        };
+        let back = VtuData::parse(&g.to_string_vtu()).unwrap();
+        assert_eq!(back.points, points);
+        assert_eq!(back.cells, g.cells);
+        assert_eq!(back.cell("stretch").unwrap(), &[1.25, 0.5]);
+        assert_eq!(back.cell("intact").unwrap(), &[1.0, 0.0]);
+        assert_eq!(back.point_data[0].1, vec![1.0, 0.0, 1.0]);
+        assert!(VtuData::parse(&g.to_string_vtu().replace("\"ascii\"", "\"binary\"")).is_err());
+    }
+}
