@@ -634,6 +634,21 @@ impl Config {
             r.coupling.max_iterations,
             1,
         )?;
+        let at = r.coupling.anchor_tolerance;
+        if !(at > 0.0 && at < 1.0) {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "run.coupling.anchor_tolerance = {at}: expected a relative residual in (0, 1)"
+                ),
+            });
+        }
+        at_least(
+            f,
+            "run.coupling.anchor_max_iterations",
+            r.coupling.anchor_max_iterations,
+            1,
+        )?;
         let bt = r.coupling.basis_tolerance;
         if !(0.0..1.0).contains(&bt) {
             return Err(Error::Config {

@@ -191,6 +191,7 @@ fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> 
         "coupling: swimmer inverse stored at {:.3} of its dense size (low-rank far blocks)",
         system.inverse_storage_ratio()
     ));
+    d.log(&format!("anchor solve: {}", system.anchor_solver_name()));
     if let Some(b) = &system.basis {
         d.log(&format!(
             "coupling: reduced basis of the anchors' fields, rank {} from {} sample points",
@@ -199,6 +200,15 @@ fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> 
         ));
     }
     let result = drive_inner(sim, d, opts);
+    let a = sim.dynamics.system.anchor_stats;
+    if a.solves > 0 {
+        d.log(&format!(
+            "anchor solve: {} iterative solves, {} iterations ({:.1} per solve)",
+            a.solves,
+            a.iterations,
+            a.iterations as f64 / a.solves as f64
+        ));
+    }
     let st = sim.dynamics.system.stats;
     d.log(&format!(
         "coupling: {} full swimmer solves, {} corrections from the reduced basis, {} exact",

@@ -211,6 +211,64 @@ fn bad_run_settings_are_named() {
 }
 
 #[test]
+fn the_iterative_anchor_solve_reproduces_the_dense_run() {
+    let d = common::tempdir();
+    let text = CONFIG.replace("nodes = [2, 4, 4]", "nodes = [3, 6, 6]");
+    let run = |solver: &str, name: &str| {
+        let cfg = write_config(
+            d.path(),
+            &format!("{text}\n[run.coupling]\nanchor_solver = \"{solver}\"\n"),
+        );
+        let dir = d.path().join(name);
+        let out = swimnet(&["run", &cfg, "--out", dir.to_str().unwrap(), "-q"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        (
+            summary(&dir),
+            fs::read_to_string(dir.join("run.log")).unwrap(),
+        )
+    };
+    let (dense, dense_log) = run("dense", "dense");
+    let (cg, cg_log) = run("iterative", "cg");
+    assert!(
+        dense_log.contains("anchor solve: dense LU of order 180"),
+        "{dense_log}"
+    );
+    assert!(
+        cg_log.contains("anchor solve: conjugate gradients"),
+        "{cg_log}"
+    );
+    assert!(cg_log.contains("iterative solves"), "{cg_log}");
+    // The anchor residual 1e-12 (times the block's condition number, ~10²) and the coupling
+    // tolerance 1e-10 bound what may differ: 1e-8 relative on every number of the summary.
+    let mut compared = 0;
+    for (k, a) in dense.as_object().unwrap() {
+        let b = &cg[k];
+        if let (Some(x), Some(y)) = (a.as_f64(), b.as_f64()) {
+            assert!(
+                (x - y).abs() <= 1e-8 * x.abs().max(1e-300),
+                "{k}: dense {x}, iterative {y}"
+            );
+            compared += 1;
+        } else if k != "newtonian" {
+            assert_eq!(a, b, "{k}");
+        }
+    }
+    assert!(compared >= 15);
+    // An unknown solver is named with the allowed ones.
+    let cfg = write_config(
+        d.path(),
+        &format!("{text}\n[run.coupling]\nanchor_solver = \"krylov\"\n"),
+    );
+    let out = swimnet(&["run", &cfg, "-q"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("krylov") && err.contains("iterative"), "{err}");
+}
+
+#[test]
 fn no_adapter_gpu_is_refused_and_auto_takes_the_cpu() {
     // WGPU_BACKEND=metal on Linux leaves wgpu with no adapter at all.
     let d = common::tempdir();

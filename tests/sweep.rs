@@ -374,7 +374,7 @@ fn a_case_claimed_by_a_live_process_is_left_alone() {
     .unwrap();
     let r = swimnet(&["sweep", &sweep, "--out", o, "--case", "2", "--threads", "1"]);
     ok(&r);
-    assert!(String::from_utf8_lossy(&r.stderr).contains("in use by another swimnet process"));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("claimed by another swimnet process"));
     assert!(
         !case.join("timeseries.csv").exists(),
         "the claimed case was not run"

@@ -154,6 +154,7 @@ impl Simulation {
                 network_nodes: network.node_count() as f64,
                 links: network.links.len() as f64,
                 anchors: network.anchor_count() as f64,
+                anchor_solver: c.run.coupling.anchor_solver,
             },
             &cfg.source,
         )?;

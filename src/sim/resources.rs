@@ -18,6 +18,8 @@ pub struct Sizes {
     pub network_nodes: f64,
     pub links: f64,
     pub anchors: f64,
+    /// How the anchor block will be solved (its dense factors count only when dense).
+    pub anchor_solver: crate::solve::AnchorSolverChoice,
 }
 
 impl Sizes {
@@ -57,6 +59,7 @@ impl Sizes {
             network_nodes: nodes,
             links,
             anchors,
+            anchor_solver: c.run.coupling.anchor_solver,
         }
     }
 
@@ -64,8 +67,13 @@ impl Sizes {
     pub fn bytes(&self) -> f64 {
         let swimmer = 3.0 * self.swimmer_nodes + 7.0;
         let anchors = 3.0 * self.anchors;
+        let dense_anchors = if self.anchor_solver.is_dense(self.anchors as usize) {
+            2.0 * anchors * anchors
+        } else {
+            0.0
+        };
         let state = 3.0 * self.network_nodes + self.links;
-        8.0 * (5.0 * swimmer * swimmer + 2.0 * anchors * anchors)
+        8.0 * (5.0 * swimmer * swimmer + dense_anchors)
             + 400.0 * self.network_nodes
             + 120.0 * self.links
             + 8.0 * 12.0 * state

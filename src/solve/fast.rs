@@ -7,6 +7,7 @@ use faer::linalg::solvers::PartialPivLu;
 use faer::prelude::*;
 use glam::{DMat3, DVec3};
 
+use super::anchors::{AnchorSolveStats, AnchorSolver};
 use super::{CoupledSolution, CoupledSystem, CouplingStop, Instant, WarmStart, DISCARD_FRACTION};
 use crate::backend::Evaluator;
 use crate::bem::swimmer::{SwimmerModel, SwimmerSolution};
@@ -14,19 +15,21 @@ use crate::error::{Error, Result};
 
 /// The anchor half of a Gauss–Seidel sweep.
 struct AnchorSide<'a> {
-    lu: &'a PartialPivLu<f64>,
+    solver: &'a AnchorSolver,
     /// Anchor positions in the swimmer frame.
     positions: &'a [DVec3],
     /// Velocity at the anchors from the known node forces (swimmer frame).
     known: &'a [DVec3],
     /// R_F.
     rotation: DMat3,
+    /// ε_N.
+    epsilon: f64,
 }
 
 impl AnchorSide<'_> {
-    /// The anchor forces (swimmer frame, into `fa`) that hold the anchors at rest given the
-    /// swimmer's tractions: A_AA f_A = −(u0 + A_AS f_S), solved in the lab frame, where A_AA
-    /// was factored. Returns (|Δf_A|², |f_A|²).
+    /// The anchor forces (swimmer frame, into `fa`, which holds the previous ones) that hold
+    /// the anchors at rest given the swimmer's tractions: A_AA f_A = −(u0 + A_AS f_S).
+    /// Returns (|Δf_A|², |f_A|²).
     fn update(
         &self,
         eval: &dyn Evaluator,
@@ -34,8 +37,8 @@ impl AnchorSide<'_> {
         traction: &[DVec3],
         scratch: &mut [DVec3],
         fa: &mut [DVec3],
-    ) -> (f64, f64) {
-        let r = self.rotation;
+        stats: &mut AnchorSolveStats,
+    ) -> Result<(f64, f64)> {
         eval.surface_velocities(
             self.positions,
             &model.surface,
@@ -44,20 +47,26 @@ impl AnchorSide<'_> {
             model.viscosity,
             scratch,
         );
-        let rhs = Mat::from_fn(3 * fa.len(), 1, |i, _| {
-            let v = r * (self.known[i / 3] + scratch[i / 3]);
-            -v[i % 3]
-        });
-        let x = lu_solve_sequential(self.lu, rhs);
-        let rt = r.transpose();
-        let (mut diff, mut norm) = (0.0, 0.0);
-        for (k, f) in fa.iter_mut().enumerate() {
-            let new = rt * DVec3::new(x[(3 * k, 0)], x[(3 * k + 1, 0)], x[(3 * k + 2, 0)]);
-            diff += (new - *f).length_squared();
-            norm += new.length_squared();
-            *f = new;
+        for (s, k) in scratch.iter_mut().zip(self.known) {
+            *s = -(*k + *s);
         }
-        (diff, norm)
+        let old = fa.to_vec();
+        self.solver.solve(
+            eval,
+            self.positions,
+            self.rotation,
+            self.epsilon,
+            model.viscosity,
+            scratch,
+            fa,
+            stats,
+        )?;
+        let (mut diff, mut norm) = (0.0, 0.0);
+        for (new, old) in fa.iter().zip(&old) {
+            diff += (*new - *old).length_squared();
+            norm += new.length_squared();
+        }
+        Ok((diff, norm))
     }
 }
 
@@ -85,7 +94,7 @@ pub(super) struct Scratch {
 /// which splits the work by the number of threads and so changes the last bits with it: the
 /// per-instant dense work is kept sequential so that a run gives the same numbers with any
 /// thread count (the N×M sums, parallel per target, are exact in any split).
-fn lu_solve_sequential(lu: &PartialPivLu<f64>, mut rhs: Mat<f64>) -> Mat<f64> {
+pub(super) fn lu_solve_sequential(lu: &PartialPivLu<f64>, mut rhs: Mat<f64>) -> Mat<f64> {
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::lu::partial_pivoting::solve;
     let n = rhs.nrows();
@@ -140,7 +149,7 @@ impl CoupledSystem {
         self.to_swimmer_frame(sc, inst, &warm.anchor_force);
         self.known_velocities(sc, eval);
         if warm.traction.len() == self.model.nodes().len() {
-            self.predict_anchor_forces(sc, eval, r, &warm.traction);
+            self.predict_anchor_forces(sc, eval, r, &warm.traction)?;
         }
         let mut x = self.full_solve(sc, eval, inst);
         let (iterations, stop) = match self.couple(sc, eval, r, &mut x) {
@@ -215,21 +224,30 @@ impl CoupledSystem {
     /// f_A that holds the anchors at rest against the previous instant's tractions, at the new
     /// configuration.
     fn predict_anchor_forces(
-        &self,
+        &mut self,
         sc: &mut Scratch,
         eval: &dyn Evaluator,
         rotation: DMat3,
         traction: &[DVec3],
-    ) {
-        if let Some(lu) = &self.anchor_lu {
+    ) -> Result<()> {
+        if let Some(solver) = &self.anchor_solver {
             let anchors = AnchorSide {
-                lu,
+                solver,
                 positions: &sc.anchors_sw,
                 known: &sc.u0_anchor,
                 rotation,
+                epsilon: self.node_epsilon,
             };
-            anchors.update(eval, &self.model, traction, &mut sc.v_anchor, &mut sc.fa_sw);
+            anchors.update(
+                eval,
+                &self.model,
+                traction,
+                &mut sc.v_anchor,
+                &mut sc.fa_sw,
+                &mut self.anchor_stats,
+            )?;
         }
+        Ok(())
     }
 
     /// The one full swimmer solve, against the background of the known forces and the current
@@ -266,7 +284,7 @@ impl CoupledSystem {
         rotation: DMat3,
         x: &mut [f64],
     ) -> Result<(usize, CouplingStop)> {
-        let Some(lu) = &self.anchor_lu else {
+        let Some(solver) = &self.anchor_solver else {
             return Ok((0, CouplingStop::NoAnchors));
         };
         let tolerance = self.params.tolerance;
@@ -282,10 +300,11 @@ impl CoupledSystem {
                 *t = DVec3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
             }
             let anchors = AnchorSide {
-                lu,
+                solver,
                 positions: &sc.anchors_sw,
                 known: &sc.u0_anchor,
                 rotation,
+                epsilon: self.node_epsilon,
             };
             sc.fa_old.clone_from(&sc.fa_sw);
             let (diff, norm) = anchors.update(
@@ -294,7 +313,8 @@ impl CoupledSystem {
                 &sc.traction,
                 &mut sc.v_anchor,
                 &mut sc.fa_sw,
-            );
+                &mut self.anchor_stats,
+            )?;
             if !(diff.is_finite() && norm.is_finite()) {
                 return Err(Error::Solve("the anchor forces are not finite".into()));
             }

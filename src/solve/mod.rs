@@ -19,11 +19,13 @@
 
 use glam::{DMat3, DVec3};
 
+pub mod anchors;
 pub mod basis;
 mod dense;
 mod fast;
 mod setup;
 
+pub use anchors::{AnchorSolveStats, AnchorSolver, AnchorSolverChoice};
 pub use basis::{AnchorBasis, AnchorReach};
 pub use setup::CoupledSystem;
 
@@ -40,6 +42,13 @@ pub struct CoupledParams {
     /// Rank cut of the reduced basis of the anchors' fields, relative to its largest pivot
     /// (0: no basis, every correction applies the whole inverse).
     pub basis_tolerance: f64,
+    /// How the anchor block is solved: "auto" (dense LU while its factors take at most
+    /// 1.5 GB, else iterative), "dense" or "iterative" (conjugate gradients, memory O(N_A)).
+    pub anchor_solver: AnchorSolverChoice,
+    /// The iterative anchor solve stops at this residual relative to its right-hand side.
+    pub anchor_tolerance: f64,
+    /// Most iterations of one iterative anchor solve.
+    pub anchor_max_iterations: usize,
 }
 
 impl Default for CoupledParams {
@@ -48,6 +57,9 @@ impl Default for CoupledParams {
             tolerance: 1e-10,
             max_iterations: 60,
             basis_tolerance: 1e-8,
+            anchor_solver: AnchorSolverChoice::Auto,
+            anchor_tolerance: 1e-12,
+            anchor_max_iterations: 1000,
         }
     }
 }

@@ -2,17 +2,15 @@
 //! frame, the anchor–anchor block factored in the lab frame, the velocity scale of the
 //! tolerance, the reduced basis of the anchors' fields.
 
-use faer::linalg::solvers::PartialPivLu;
-use faer::prelude::*;
 use glam::DVec3;
 
+use super::anchors::{AnchorSolveStats, AnchorSolver};
 use super::basis::{AnchorBasis, AnchorReach};
 use super::fast::Scratch;
 use super::{AnchorFlow, CoupledParams, CouplingStats};
 use crate::backend::Evaluator;
 use crate::bem::swimmer::{SwimmerModel, SwimmerOperator};
 use crate::error::Result;
-use crate::kernel::cortez2005::point_block;
 
 /// The norm over the nodes of the swimmer's rigid velocity in `sol` (swimmer frame).
 fn surface_velocity_norm(model: &SwimmerModel, sol: &crate::bem::swimmer::SwimmerSolution) -> f64 {
@@ -42,7 +40,10 @@ pub struct CoupledSystem {
     pub node_epsilon: f64,
     /// Indices of the anchored nodes.
     pub anchors: Vec<usize>,
-    pub(super) anchor_lu: Option<PartialPivLu<f64>>,
+    /// How A_AA f_A = b is solved (None without anchors).
+    pub(super) anchor_solver: Option<AnchorSolver>,
+    /// Solves and iterations of the iterative anchor solve.
+    pub anchor_stats: AnchorSolveStats,
     pub params: CoupledParams,
     /// V: the norm over the swimmer's nodes of the free Newtonian swimmer's velocity
     /// (U + ω × (x − X), ω = Ω_B on the body, Ω_B − Ω_F ê on the flagellum).
@@ -73,19 +74,15 @@ impl CoupledSystem {
             .solve(&model, None, DVec3::ZERO, motor_torque)
             .map_err(|e| e.context("the free swimmer at set-up (the coupling's velocity scale)"))?;
         let velocity_scale = surface_velocity_norm(&model, &free);
-        let anchor_lu = (!anchors.is_empty()).then(|| {
-            let na = 3 * anchors.len();
-            let mut a = vec![0.0; na * na];
-            point_block(
-                anchor_positions,
+        let anchor_solver = (!anchors.is_empty()).then(|| {
+            AnchorSolver::new(
+                params.anchor_solver,
                 anchor_positions,
                 node_epsilon,
                 model.viscosity,
-                &mut a,
-                na,
-                0,
-            );
-            Mat::from_fn(na, na, |i, j| a[i * na + j]).partial_piv_lu()
+                params.anchor_tolerance,
+                params.anchor_max_iterations,
+            )
         });
         Ok(CoupledSystem {
             model,
@@ -93,7 +90,8 @@ impl CoupledSystem {
             motor_torque,
             node_epsilon,
             anchors,
-            anchor_lu,
+            anchor_solver,
+            anchor_stats: AnchorSolveStats::default(),
             params,
             velocity_scale,
             basis: None,
@@ -120,6 +118,13 @@ impl CoupledSystem {
             &self.operator,
         );
         self.basis.as_ref().map_or(0, AnchorBasis::rank)
+    }
+
+    /// How the anchor block is solved ("none" without anchors).
+    pub fn anchor_solver_name(&self) -> String {
+        self.anchor_solver
+            .as_ref()
+            .map_or_else(|| "none (no anchors)".into(), AnchorSolver::name)
     }
 
     /// Entries of the stored swimmer inverse relative to the dense matrix.

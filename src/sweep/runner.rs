@@ -246,7 +246,12 @@ fn run_case(
     }
     let lock = match RunLock::take(&dir) {
         Ok(l) => l,
-        Err(e) => return Outcome::Busy(e.to_string()),
+        Err(e) => {
+            return Outcome::Busy(match RunLock::holder(&dir) {
+                Some(h) => format!("claimed by another swimnet process ({h})"),
+                None => e.to_string(),
+            })
+        }
     };
     let run_opts = RunOptions {
         force: true,
