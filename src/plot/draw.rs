@@ -96,6 +96,27 @@ fn extent(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
     (lo - p, hi + p)
 }
 
+/// A tick label on an axis whose ticks are about `step` apart: enough decimals to tell
+/// neighbours apart.
+pub fn tick_at(v: f64, step: f64) -> String {
+    let a = v.abs().max(step.abs());
+    if !(step.is_finite() && step > 0.0) || !(1e-3..1e5).contains(&a) {
+        return tick(v);
+    }
+    let digits = (1 - step.log10().floor() as i32).clamp(0, 9) as usize;
+    let s = format!("{v:.digits$}");
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    };
+    if s == "-0" {
+        "0".into()
+    } else {
+        s
+    }
+}
+
 /// A tick label: 3 significant digits, plain where short.
 pub fn tick(v: f64) -> String {
     if v == 0.0 {
@@ -116,30 +137,57 @@ pub fn tick(v: f64) -> String {
 }
 
 fn draw_panel<DB: DrawingBackend>(p: &Panel, area: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
-    let fx = |x: f64| if p.log_x { x.log10() } else { x };
     let xs = p
         .series
         .iter()
         .flat_map(|s| s.x.iter().copied())
         .chain(p.bands.iter().flat_map(|b| [b.x0, b.x1]))
-        .filter(|x| !p.log_x || *x > 0.0)
-        .map(fx);
-    let (x0, x1) = extent(xs, if p.log_x { 0.04 } else { 0.0 });
+        .filter(|x| !p.log_x || *x > 0.0);
+    let (x0, x1) = if p.log_x {
+        // Padded by a factor on the log axis; an empty one spans a decade.
+        let (lo, hi) = extent(xs.map(f64::log10), 0.04);
+        (10f64.powf(lo), 10f64.powf(hi))
+    } else {
+        extent(xs, 0.0)
+    };
     let ys = p
         .series
         .iter()
         .flat_map(|s| s.y.iter().copied())
         .chain(p.reference_y);
     let (y0, y1) = extent(ys, 0.06);
-    let mut chart = ChartBuilder::on(area)
-        .caption(&p.title, (FAMILY, 16))
-        .margin(10)
-        .x_label_area_size(38)
-        .y_label_area_size(62)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    let log = p.log_x;
-    let xfmt = move |v: &f64| if log { tick(10f64.powf(*v)) } else { tick(*v) };
-    let yfmt = |v: &f64| tick(*v);
+    let builder = |area| {
+        let mut b = ChartBuilder::on(area);
+        b.caption(&p.title, (FAMILY, 16))
+            .margin(10)
+            .x_label_area_size(38)
+            .y_label_area_size(62);
+        b
+    };
+    if p.log_x {
+        let chart = builder(area).build_cartesian_2d((x0..x1).log_scale(), y0..y1)?;
+        fill_panel(p, chart, (x0, x1), (y0, y1))
+    } else {
+        let chart = builder(area).build_cartesian_2d(x0..x1, y0..y1)?;
+        fill_panel(p, chart, (x0, x1), (y0, y1))
+    }
+}
+
+/// The mesh, bands, reference line, curves and legend of a panel on its axes.
+fn fill_panel<'a, DB, X>(
+    p: &Panel,
+    mut chart: ChartContext<'a, DB, Cartesian2d<X, plotters::coord::types::RangedCoordf64>>,
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> DrawResult<DB>
+where
+    DB: DrawingBackend + 'a,
+    X: Ranged<ValueType = f64> + plotters::coord::ranged1d::ValueFormatter<f64>,
+{
+    let fx = |x: f64| x;
+    let xfmt = |v: &f64| tick(*v);
+    let y_step = (y1 - y0) / 10.0;
+    let yfmt = move |v: &f64| tick_at(*v, y_step);
     chart
         .configure_mesh()
         .x_desc(p.x_label.as_str())
@@ -233,5 +281,10 @@ mod tests {
         assert_eq!(tick(0.31622), "0.316");
         assert_eq!(tick(1234.5), "1235");
         assert_eq!(tick(2.0e-5), "2.00e-5");
+        // Ticks 0.001 apart keep the digits that tell them apart.
+        assert_eq!(tick_at(1.007, 0.001), "1.007");
+        assert_eq!(tick_at(1.01, 0.001), "1.01");
+        assert_eq!(tick_at(450.0, 40.0), "450");
+        assert_eq!(tick_at(0.95, 0.05), "0.95");
     }
 }
