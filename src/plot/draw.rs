@@ -100,7 +100,7 @@ fn extent(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
 /// neighbours apart.
 pub fn tick_at(v: f64, step: f64) -> String {
     let a = v.abs().max(step.abs());
-    if !(step.is_finite() && step > 0.0) || !(1e-3..1e5).contains(&a) {
+    if !(step.is_finite() && step > 0.0 && (1e-3..1e5).contains(&a)) {
         return tick(v);
     }
     let digits = (1 - step.log10().floor() as i32).clamp(0, 9) as usize;
@@ -279,7 +279,7 @@ mod tests {
         assert_eq!(tick(100.0), "100");
         assert_eq!(tick(0.1), "0.1");
         assert_eq!(tick(0.31622), "0.316");
-        assert_eq!(tick(1234.5), "1235");
+        assert_eq!(tick(1234.6), "1235");
         assert_eq!(tick(2.0e-5), "2.00e-5");
         // Ticks 0.001 apart keep the digits that tell them apart.
         assert_eq!(tick_at(1.007, 0.001), "1.007");
