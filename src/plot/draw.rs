@@ -89,7 +89,7 @@ fn extent(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
         return (0.0, 1.0);
     }
     if hi - lo <= 1e-12 * hi.abs().max(1.0) {
-        let w = 0.05 * hi.abs().max(1e-3);
+        let w = if hi == 0.0 { 1.0 } else { 0.05 * hi.abs() };
         return (lo - w, hi + w);
     }
     let p = pad * (hi - lo);
@@ -170,6 +170,40 @@ fn draw_panel<DB: DrawingBackend>(p: &Panel, area: &DrawingArea<DB, Shift>) -> D
     } else {
         let chart = builder(area).build_cartesian_2d(x0..x1, y0..y1)?;
         fill_panel(p, chart, (x0, x1), (y0, y1))
+    }
+}
+
+/// The corner of the panel where its curves have the fewest points (for the legend).
+fn legend_corner(p: &Panel, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> SeriesLabelPosition {
+    let nx = |x: f64| {
+        if p.log_x {
+            (x.log10() - x0.log10()) / (x1.log10() - x0.log10())
+        } else {
+            (x - x0) / (x1 - x0)
+        }
+    };
+    let mut count = [0usize; 4];
+    for s in &p.series {
+        for (&x, &y) in s.x.iter().zip(&s.y) {
+            let (u, v) = (nx(x), (y - y0) / (y1 - y0));
+            if !(u.is_finite() && v.is_finite()) {
+                continue;
+            }
+            let (right, left, top, bottom) = (u > 0.55, u < 0.45, v > 0.6, v < 0.4);
+            for (k, inside) in [right && top, left && top, right && bottom, left && bottom]
+                .into_iter()
+                .enumerate()
+            {
+                count[k] += inside as usize;
+            }
+        }
+    }
+    let best = (0..4).min_by_key(|&k| count[k]).unwrap_or(0);
+    match best {
+        1 => SeriesLabelPosition::UpperLeft,
+        2 => SeriesLabelPosition::LowerRight,
+        3 => SeriesLabelPosition::LowerLeft,
+        _ => SeriesLabelPosition::UpperRight,
     }
 }
 
@@ -259,7 +293,7 @@ where
     if legend {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(legend_corner(p, (x0, x1), (y0, y1)))
             .label_font((FAMILY, 11))
             .background_style(WHITE.mix(0.85))
             .border_style(RGBColor(160, 160, 160))
