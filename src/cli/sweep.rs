@@ -178,7 +178,18 @@ fn status(dir: &Path, json: bool) -> swimnet::Result<()> {
                 r.message.as_deref().unwrap_or("")
             ),
             CaseStatus::Running | CaseStatus::Killed => {
-                println!("  {:<7} {:>4} {}", r.status.name(), r.index, r.id)
+                // How far it got, from its last checkpoint's summary.
+                let dir = swimnet::sweep::manifest::case_dir(dir, &r.id);
+                let at = swimnet::sweep::manifest::folder_status(&dir)
+                    .2
+                    .map(|s| {
+                        format!(
+                            " (t = {:.3} of {} s at its last checkpoint)",
+                            s.t_s, s.t_end_s
+                        )
+                    })
+                    .unwrap_or_default();
+                println!("  {:<7} {:>4} {}{at}", r.status.name(), r.index, r.id)
             }
             _ => {}
         }
