@@ -20,7 +20,15 @@ pub struct Args {
     /// projected_run_s (and more).
     #[arg(long)]
     pub json: bool,
+    /// Only the set-up and the right-hand sides (no brute force, no motor rotations): for
+    /// networks too large for the rest.
+    #[arg(long)]
+    pub rhs_only: bool,
 }
+
+/// The brute-force reference is skipped above this order of its dense system (its LU would
+/// take minutes and gigabytes).
+const BRUTE_FORCE_MAX_ORDER: f64 = 12_000.0;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -32,6 +40,26 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     if let Some(b) = a.backend {
         cfg.config.run.backend = b;
         cfg.config.validate(&cfg.source.clone())?;
+    }
+    // What the run will hold, before anything is allocated.
+    let sizes = swimnet::sim::resources::Sizes::from_config(&cfg.config);
+    let memory = sizes.bytes();
+    let dense_anchors = cfg
+        .config
+        .run
+        .coupling
+        .anchor_solver
+        .is_dense(sizes.anchors as usize);
+    if !a.json {
+        println!(
+            "swimnet bench: {}: about {:.2} GiB at its peak ({:.0} swimmer nodes, {:.0} network nodes, {:.0} anchors solved {})",
+            cfg.source,
+            memory / 1024f64.powi(3),
+            sizes.swimmer_nodes,
+            sizes.network_nodes,
+            sizes.anchors,
+            if dense_anchors { "densely" } else { "iteratively" }
+        );
     }
     let t0 = Instant::now();
     let mut sim = Simulation::new(cfg.clone(), None)?;
@@ -60,30 +88,71 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         iterations = sim.dynamics.last.iterations;
     }
     let fast_ms = median(times);
-    // Brute force: forces, then the whole dense system assembled and solved, then the rates.
-    let t = Instant::now();
-    let total = sim.dynamics.forces(&y);
-    let state = sim.dynamics.layout.view(&y);
-    let (_, rf) = state.orientations();
-    let inst = Inst {
-        centre: state.centre(),
-        rotation: rf,
-        positions: &sim.dynamics.work.pos,
-        node_force: &sim.dynamics.work.node_force,
-        repulsion_total: total,
+    let anchor = sim.dynamics.system.anchor_stats;
+    let anchor_iterations_per_solve = if anchor.solves > 0 {
+        Some(anchor.iterations as f64 / anchor.solves as f64)
+    } else {
+        None
     };
-    let (dense, _) = sim
-        .dynamics
-        .system
-        .solve_dense(sim.dynamics.eval.as_ref(), &inst)?;
-    let mut rates = vec![0.0; sim.dynamics.layout.links];
-    sim.dynamics.network.rest_length_rates(
-        &sim.dynamics.work.pos,
-        state.rest_lengths(),
-        &mut rates,
-    );
-    let brute_ms = t.elapsed().as_secs_f64() * 1e3;
-    let agree = (dense.velocity - sim.dynamics.last.velocity).length() / dense.velocity.length();
+    if a.rhs_only {
+        let v = serde_json::json!({
+            "backend": sim.dynamics.eval.name(),
+            "swimmer_nodes": sim.dynamics.system.model.nodes().len(),
+            "network_nodes": sim.dynamics.layout.nodes,
+            "anchors": sim.dynamics.system.anchors.len(),
+            "anchor_solver": sim.dynamics.system.anchor_solver_name(),
+            "anchor_iterations_per_solve": anchor_iterations_per_solve,
+            "memory_estimate_bytes": memory,
+            "setup_s": setup_s,
+            "rhs_ms_fast": fast_ms,
+            "coupling_iterations": iterations,
+        });
+        if a.json {
+            println!("{v}");
+        } else {
+            println!(
+                "  set-up {setup_s:.2} s; anchor solve: {}",
+                v["anchor_solver"].as_str().unwrap_or("")
+            );
+            println!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations{})",
+                anchor_iterations_per_solve.map_or(String::new(), |k| format!(", {k:.1} conjugate-gradient iterations per anchor solve")));
+        }
+        return Ok(());
+    }
+    // Brute force: forces, then the whole dense system assembled and solved, then the rates
+    // (skipped for systems too large to assemble densely).
+    let order = 3.0
+        * (sim.dynamics.system.model.nodes().len() + sim.dynamics.system.anchors.len()) as f64
+        + 7.0;
+    let brute = if order <= BRUTE_FORCE_MAX_ORDER {
+        let t = Instant::now();
+        let total = sim.dynamics.forces(&y);
+        let state = sim.dynamics.layout.view(&y);
+        let (_, rf) = state.orientations();
+        let inst = Inst {
+            centre: state.centre(),
+            rotation: rf,
+            positions: &sim.dynamics.work.pos,
+            node_force: &sim.dynamics.work.node_force,
+            repulsion_total: total,
+        };
+        let (dense, _) = sim
+            .dynamics
+            .system
+            .solve_dense(sim.dynamics.eval.as_ref(), &inst)?;
+        let mut rates = vec![0.0; sim.dynamics.layout.links];
+        sim.dynamics.network.rest_length_rates(
+            &sim.dynamics.work.pos,
+            state.rest_lengths(),
+            &mut rates,
+        );
+        let brute_ms = t.elapsed().as_secs_f64() * 1e3;
+        let agree =
+            (dense.velocity - sim.dynamics.last.velocity).length() / dense.velocity.length();
+        Some((brute_ms, agree))
+    } else {
+        None
+    };
     // Steps and right-hand sides per flagellar (motor) rotation at the configured tolerances.
     let period = 1.0 / sim.reference.motor_hz;
     sim.integrator.state = Default::default();
@@ -116,12 +185,15 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "swimmer_nodes": sim.dynamics.system.model.nodes().len(),
         "network_nodes": sim.dynamics.layout.nodes,
         "anchors": sim.dynamics.system.anchors.len(),
+        "anchor_solver": sim.dynamics.system.anchor_solver_name(),
+        "anchor_iterations_per_solve": anchor_iterations_per_solve,
+        "memory_estimate_bytes": memory,
         "setup_s": setup_s,
         "rhs_ms_fast": fast_ms,
-        "rhs_ms_bruteforce": brute_ms,
-        "ratio": brute_ms / fast_ms,
+        "rhs_ms_bruteforce": brute.map(|b| b.0),
+        "ratio": brute.map(|b| b.0 / fast_ms),
         "coupling_iterations": iterations,
-        "fast_vs_bruteforce_velocity_rel": agree,
+        "fast_vs_bruteforce_velocity_rel": brute.map(|b| b.1),
         "rhs_per_rotation": rhs_per_rotation,
         "steps_per_rotation": steps_per_rotation,
         "rotation_wall_s": rotation_s,
@@ -161,12 +233,22 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             v["swimmer_nodes"], v["network_nodes"], v["anchors"], setup_s, sim.dynamics.system.inverse_storage_ratio()
         );
         println!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations)");
-        println!("  one right-hand side, brute force   {brute_ms:10.2} ms");
-        println!(
-            "  ratio                              {:10.1}",
-            brute_ms / fast_ms
-        );
-        println!("  fast vs brute-force velocity       {agree:10.2e} (relative)");
+        match brute {
+            Some((brute_ms, agree)) => {
+                println!("  one right-hand side, brute force   {brute_ms:10.2} ms");
+                println!(
+                    "  ratio                              {:10.1}",
+                    brute_ms / fast_ms
+                );
+                println!("  fast vs brute-force velocity       {agree:10.2e} (relative)");
+            }
+            None => println!(
+                "  brute force                        skipped: a dense system of order {order:.0} (more than {BRUTE_FORCE_MAX_ORDER:.0})"
+            ),
+        }
+        if let Some(k) = anchor_iterations_per_solve {
+            println!("  anchor solve                       {k:10.1} conjugate-gradient iterations per solve");
+        }
         println!("  per flagellar rotation             {rhs_per_rotation} right-hand sides, {steps_per_rotation} steps, {rotation_s:.2} s, {iterations_per_rhs:.2} coupling iterations per right-hand side");
         println!(
             "  in that rotation                   {rhs_ms_in_run:10.2} ms per right-hand side; coupling corrections {} from the reduced basis (rank {basis_rank}), {} exact",
