@@ -241,5 +241,11 @@ fn write_slurm(a: &Args, sweep: &Sweep, out: &Path) -> swimnet::Result<()> {
         sweep.len(),
         path.display()
     );
+    if sweep.len() > 1001 {
+        eprintln!(
+            "swimnet sweep: {} array tasks is more than SLURM's default MaxArraySize (1001): ask your administrators, or submit shards of the array (sbatch --array=0-999 …, 1000-1999 …)",
+            sweep.len()
+        );
+    }
     Ok(())
 }
