@@ -171,9 +171,9 @@ pub fn pick_snapshots(snaps: &Snapshots, times: Option<&[f64]>) -> Vec<(f64, Str
 }
 
 /// A stretch as a colour: blue compressed, grey at rest length, red stretched (saturating at
-/// ±50 %).
+/// ±25 %).
 fn stretch_colour(s: f64) -> RGBColor {
-    let t = ((s - 1.0) / 0.5).clamp(-1.0, 1.0);
+    let t = ((s - 1.0) / 0.25).clamp(-1.0, 1.0);
     let mix = |a: u8, b: u8, f: f64| (a as f64 + (b as f64 - a as f64) * f).round() as u8;
     let grey = (150u8, 150u8, 150u8);
     if t >= 0.0 {
@@ -191,6 +191,9 @@ struct Snapshot {
     t: f64,
     swimmer: VtuData,
     network: VtuData,
+    /// Node positions of the run's first snapshot, where destroyed links are drawn (their
+    /// nodes, freed, drift with the flow and would draw lines across the picture).
+    initial: std::sync::Arc<Vec<glam::DVec3>>,
 }
 
 /// The views figure (`views.png`, `views.svg`) of the snapshots at `picked`.
@@ -201,6 +204,13 @@ pub fn views(
     title: &str,
 ) -> Result<(Vec<Views>, Vec<std::path::PathBuf>)> {
     let mut snaps = Vec::new();
+    let first = run.snapshots()?.list.first().map(|(_, id)| id.clone());
+    let initial = match &first {
+        Some(id) => {
+            std::sync::Arc::new(VtuData::read(&run.file(&Snapshots::file("network", id)))?.points)
+        }
+        None => std::sync::Arc::new(Vec::new()),
+    };
     let mut report = Vec::new();
     for (t, id) in picked {
         let swimmer = VtuData::read(&run.file(&Snapshots::file("swimmer", id)))?;
@@ -250,6 +260,7 @@ pub fn views(
             t: *t,
             swimmer,
             network,
+            initial: initial.clone(),
         });
     }
     if snaps.is_empty() {
@@ -259,7 +270,7 @@ pub fn views(
     let size = (1200u32, 330 * snaps.len() as u32 + 60);
     let png = out.join("views.png");
     let svg = out.join("views.svg");
-    let heading = format!("{title}: side (x–z) and front (y–z); links blue compressed · grey at rest · red stretched ≥ 1.5 ℓ0; dashed: destroyed");
+    let heading = format!("{title}: side (x–z) and front (y–z); links blue compressed · grey at rest · red stretched ≥ 1.25 ℓ0; dashed: destroyed (where they were at t = 0)");
     {
         let root = BitMapBackend::new(&png, size).into_drawing_area();
         draw_views(&root, &snaps, &heading).map_err(|e| draw_error(&png, e))?;
@@ -361,21 +372,30 @@ fn draw_projection<DB: DrawingBackend>(
     let stretch = net.cell("stretch").unwrap_or(&[]);
     let p2 = |p: glam::DVec3| (p[ax.0], p[ax.1]);
     let dashed = RGBColor(230, 140, 30);
-    for (e, (t, c)) in net.cells.iter().enumerate() {
-        if *t != VTK_LINE || c.len() != 2 {
-            continue;
-        }
-        let pts = vec![p2(net.points[c[0]]), p2(net.points[c[1]])];
-        if intact.get(e).copied().unwrap_or(1.0) == 0.0 {
-            chart.draw_series(std::iter::once(plotters::element::DashedPathElement::new(
-                pts,
-                3,
-                3,
-                dashed.stroke_width(1),
-            )))?;
-        } else {
-            let col = stretch_colour(stretch.get(e).copied().unwrap_or(1.0));
-            chart.draw_series(std::iter::once(PathElement::new(pts, col.stroke_width(1))))?;
+    // Intact links first, destroyed ones over them (dashed, where they were at t = 0).
+    for pass_destroyed in [false, true] {
+        for (e, (t, c)) in net.cells.iter().enumerate() {
+            if *t != VTK_LINE || c.len() != 2 {
+                continue;
+            }
+            let destroyed = intact.get(e).copied().unwrap_or(1.0) == 0.0;
+            if destroyed != pass_destroyed {
+                continue;
+            }
+            if destroyed {
+                let at = |k: usize| s.initial.get(k).copied().unwrap_or(net.points[k]);
+                let pts = vec![p2(at(c[0])), p2(at(c[1]))];
+                chart.draw_series(std::iter::once(plotters::element::DashedPathElement::new(
+                    pts,
+                    3,
+                    3,
+                    dashed.stroke_width(1),
+                )))?;
+            } else {
+                let pts = vec![p2(net.points[c[0]]), p2(net.points[c[1]])];
+                let col = stretch_colour(stretch.get(e).copied().unwrap_or(1.0));
+                chart.draw_series(std::iter::once(PathElement::new(pts, col.stroke_width(1))))?;
+            }
         }
     }
     let part = s.swimmer.cell("part").unwrap_or(&[]);
