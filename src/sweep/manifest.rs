@@ -249,3 +249,48 @@ impl Manifest {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_manifest_reads_back_and_bad_ones_are_named() {
+        let m = Manifest {
+            keys: vec!["network.stiffness".into(), "network.viscosity".into()],
+            rows: vec![
+                Row {
+                    index: 0,
+                    id: "0_stiffness-1_viscosity-inf".into(),
+                    values: vec!["1".into(), "inf".into()],
+                    status: CaseStatus::Completed,
+                    message: None,
+                },
+                Row {
+                    index: 1,
+                    id: "1_stiffness-2_viscosity-inf".into(),
+                    values: vec!["2".into(), "inf".into()],
+                    status: CaseStatus::Failed,
+                    message: Some("solve failed: a, \"b\"".into()),
+                },
+            ],
+        };
+        let d = tempfile::tempdir().unwrap();
+        m.write(d.path()).unwrap();
+        assert_eq!(Manifest::read(d.path()).unwrap(), m);
+        let mut other = m.clone();
+        other.rows[1].values[0] = "3".into();
+        assert!(m.same_cases(&other).unwrap_err().contains("case 1"));
+        assert!(m.same_cases(&m).is_ok());
+        std::fs::write(d.path().join(MANIFEST), "index,id,status\n").unwrap();
+        let e = Manifest::read(d.path()).unwrap_err().to_string();
+        assert!(e.contains("manifest.csv") && e.contains("header"), "{e}");
+        std::fs::write(
+            d.path().join(MANIFEST),
+            "index,id,k,status,message\n0,a,1,done,\n",
+        )
+        .unwrap();
+        let e = Manifest::read(d.path()).unwrap_err().to_string();
+        assert!(e.contains("line 2") && e.contains("done"), "{e}");
+    }
+}
