@@ -23,19 +23,65 @@ fn configs() -> Vec<PathBuf> {
     v
 }
 
+/// Whether a file in configs/ is a sweep file (swimnet sweep) rather than a run config.
+fn is_sweep(p: &std::path::Path) -> bool {
+    std::fs::read_to_string(p)
+        .unwrap()
+        .lines()
+        .any(|l| l.trim() == "[grid]")
+}
+
+/// The size ladder of issue 13 (every other run config has the paper's lattice).
+const LARGE: [&str; 3] = ["large_lattice.toml", "lattice_1e4.toml", "lattice_1e5.toml"];
+
 #[test]
 fn every_shipped_config_loads_and_builds_its_network() {
-    let all = configs();
-    assert!(all.len() >= 8);
+    let all: Vec<PathBuf> = configs().into_iter().filter(|p| !is_sweep(p)).collect();
+    assert!(all.len() >= 10);
     for p in all {
         let cfg = LoadedConfig::from_file(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
         let net = swimnet::setup::network(&cfg).unwrap().unwrap();
         let expected = swimnet::network::lattice::counts(cfg.config.network.nodes);
         let got = (net.node_count(), net.links.len(), net.anchor_count());
         assert_eq!(got, expected, "{}", p.display());
-        if !p.ends_with("large_lattice.toml") {
+        if !LARGE.iter().any(|l| p.ends_with(l)) {
             assert_eq!(expected, (864, 6396, 264), "{}", p.display());
         }
+    }
+}
+
+#[test]
+fn the_study_sweeps_expand_to_the_papers_grid() {
+    let sweeps: Vec<PathBuf> = configs().into_iter().filter(|p| is_sweep(p)).collect();
+    assert_eq!(sweeps.len(), 2, "{sweeps:?}");
+    for p in sweeps {
+        let s =
+            swimnet::sweep::Sweep::from_file(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let cases = s.cases().unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        assert_eq!(cases.len(), 64, "{}", p.display());
+        let mut seen = std::collections::BTreeSet::new();
+        for c in &cases {
+            let n = &c.config.config.network;
+            assert_eq!(
+                n.anchor_flow,
+                AnchorFlow::AnchorsAndSwimmer,
+                "{}: {}",
+                p.display(),
+                c.id
+            );
+            assert_eq!(n.nodes, [6, 12, 12], "the paper's lattice");
+            seen.insert((n.stiffness.to_bits(), n.viscosity.to_bits(), n.dissolution));
+        }
+        assert_eq!(seen.len(), 64, "every case differs");
+        let es: std::collections::BTreeSet<u64> = cases
+            .iter()
+            .map(|c| c.config.config.network.stiffness.to_bits())
+            .collect();
+        let (lo, hi) = (
+            f64::from_bits(*es.iter().next().unwrap()),
+            f64::from_bits(*es.iter().next_back().unwrap()),
+        );
+        assert_eq!((lo, hi), (0.1, 100.0), "E from 0.1 to 100 mPa");
     }
 }
 
