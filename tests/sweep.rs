@@ -438,6 +438,17 @@ fn the_slurm_script_runs_one_case_by_hand() {
         .map(|l| l.split(',').nth(4).unwrap())
         .collect();
     assert_eq!(status, ["pending", "pending", "completed", "pending"]);
+    // Output into a pipe closed early (`| head`): a quiet end, not a panic.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_swimnet"))
+        .args(["sweep", "status", o])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let r = child.wait_with_output().unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(!String::from_utf8_lossy(&r.stderr).contains("panicked"));
     let r = swimnet(&["sweep", &sweep, "--out", o, "--slurm", "--time", "4h"]);
     assert!(String::from_utf8_lossy(&r.stderr).contains("04:00:00"));
     let r = swimnet(&["sweep", &sweep, "--out", o, "--case", "4"]);

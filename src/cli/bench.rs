@@ -51,7 +51,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         .anchor_solver
         .is_dense(sizes.anchors as usize);
     if !a.json {
-        println!(
+        outln!(
             "swimnet bench: {}: about {:.2} GiB at its peak ({:.0} swimmer nodes, {:.0} network nodes, {:.0} anchors solved {})",
             cfg.source,
             memory / 1024f64.powi(3),
@@ -108,13 +108,13 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             "coupling_iterations": iterations,
         });
         if a.json {
-            println!("{v}");
+            outln!("{v}");
         } else {
-            println!(
+            outln!(
                 "  set-up {setup_s:.2} s; anchor solve: {}",
                 v["anchor_solver"].as_str().unwrap_or("")
             );
-            println!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations{})",
+            outln!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations{})",
                 anchor_iterations_per_solve.map_or(String::new(), |k| format!(", {k:.1} conjugate-gradient iterations per anchor solve")));
         }
         return Ok(());
@@ -221,51 +221,51 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         })),
     });
     if a.json {
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!(
+        outln!(
             "swimnet bench ({}; {})",
             cfg.source,
             v["backend"].as_str().unwrap_or("")
         );
-        println!(
+        outln!(
             "  swimmer nodes {}, network nodes {} ({} anchors); setup (assemble, invert, compress, basis) {:.2} s; inverse stored at {:.3} of dense",
             v["swimmer_nodes"], v["network_nodes"], v["anchors"], setup_s, sim.dynamics.system.inverse_storage_ratio()
         );
-        println!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations)");
+        outln!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations)");
         match brute {
             Some((brute_ms, agree)) => {
-                println!("  one right-hand side, brute force   {brute_ms:10.2} ms");
-                println!(
+                outln!("  one right-hand side, brute force   {brute_ms:10.2} ms");
+                outln!(
                     "  ratio                              {:10.1}",
                     brute_ms / fast_ms
                 );
-                println!("  fast vs brute-force velocity       {agree:10.2e} (relative)");
+                outln!("  fast vs brute-force velocity       {agree:10.2e} (relative)");
             }
-            None => println!(
+            None => outln!(
                 "  brute force                        skipped: a dense system of order {order:.0} (more than {BRUTE_FORCE_MAX_ORDER:.0})"
             ),
         }
         if let Some(k) = anchor_iterations_per_solve {
-            println!("  anchor solve                       {k:10.1} conjugate-gradient iterations per solve");
+            outln!("  anchor solve                       {k:10.1} conjugate-gradient iterations per solve");
         }
-        println!("  per flagellar rotation             {rhs_per_rotation} right-hand sides, {steps_per_rotation} steps, {rotation_s:.2} s, {iterations_per_rhs:.2} coupling iterations per right-hand side");
-        println!(
+        outln!("  per flagellar rotation             {rhs_per_rotation} right-hand sides, {steps_per_rotation} steps, {rotation_s:.2} s, {iterations_per_rhs:.2} coupling iterations per right-hand side");
+        outln!(
             "  in that rotation                   {rhs_ms_in_run:10.2} ms per right-hand side; coupling corrections {} from the reduced basis (rank {basis_rank}), {} exact",
             st.reduced - st0.reduced,
             st.exact - st0.exact
         );
-        println!(
+        outln!(
             "  free swimming: {rejected_per_rotation} steps rejected in that rotation; estimated stiffness ρ ≈ {free_stiffness:.3e} s⁻¹"
         );
         match &contact {
-            Some(c) => println!(
+            Some(c) => outln!(
                 "  in contact (node {} pressed on the body): per rotation {} steps, {} rejected, {} right-hand sides, {:.2} s; deepest penetration {:.3e} μm; estimated stiffness ρ ≈ {:.3e} s⁻¹",
                 c.node, c.steps, c.rejected, c.rhs, c.wall_s, c.max_penetration_um, c.stiffness_per_s
             ),
-            None => println!("  in contact: no free network node to press on the body"),
+            None => outln!("  in contact: no free network node to press on the body"),
         }
-        println!(
+        outln!(
             "  projected run to t = {} s         {:.0} s ({:.1} min) swimming free; {} in contact throughout",
             cfg.config.run.t_end,
             projected,

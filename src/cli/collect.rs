@@ -8,7 +8,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> swimnet::Result<()> {
     let n = swimnet::sweep::collect::collect(&a.dir)?;
-    println!(
+    outln!(
         "wrote {} ({n} cases)",
         a.dir.join(swimnet::sweep::collect::SUMMARY_CSV).display()
     );

@@ -13,12 +13,12 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let gpu = choose(Choice::Any).map(|(_, s)| s.name);
     if a.json {
         let v = serde_json::json!({ "adapters": all, "auto": auto, "gpu": gpu, "cpu_threads": rayon::current_num_threads(), "cpu_point_sums": swimnet::kernel::sums::simd_path() });
-        println!("{v}");
+        outln!("{v}");
         return Ok(());
     }
-    println!("adapters wgpu sees ({}):", all.len());
+    outln!("adapters wgpu sees ({}):", all.len());
     for s in &all {
-        println!(
+        outln!(
             "  {} — {}, {}, {}; f64: {}; max storage binding {} MiB, max buffer {} MiB, {} workgroups per dimension",
             s.name,
             s.device_type,
@@ -30,16 +30,16 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             s.max_compute_workgroups_per_dimension
         );
     }
-    println!(
+    outln!(
         "--backend auto takes: {}",
         auto.as_deref().unwrap_or("the CPU (no hardware GPU)")
     );
-    println!(
+    outln!(
         "--backend gpu takes:  {}",
         gpu.as_deref()
             .unwrap_or("nothing: no adapter (the run is refused)")
     );
-    println!(
+    outln!(
         "--backend cpu:        rayon on {} threads, f64 (point sums: {})",
         rayon::current_num_threads(),
         swimnet::kernel::sums::simd_path()

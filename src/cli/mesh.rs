@@ -22,7 +22,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let mut mesh = body.clone();
     mesh.append(&flag);
     vtk::swimmer_grid(&mesh, body.elements.len()).write(&a.vtk)?;
-    println!(
+    outln!(
         "wrote {} ({} nodes, {} elements: body {} / {}, flagellum {} / {})",
         a.vtk.display(),
         mesh.nodes.len(),

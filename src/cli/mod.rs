@@ -1,5 +1,16 @@
 //! The command line: one file per subcommand; errors are returned to main, which prints them.
 
+/// `println!` for results on stdout, except that a closed pipe (`swimnet sweep status D | head`)
+/// ends the process quietly, as it does other Unix tools, instead of panicking.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if writeln!(std::io::stdout().lock(), $($arg)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 pub mod bench;
 pub mod collect;
 pub mod info;

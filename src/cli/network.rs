@@ -55,22 +55,27 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             "spacing_um": spacing,
             "bbox_um": [lo.to_array(), hi.to_array()],
         });
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!("network of {}", cfg.source);
-        println!("  nodes    {}", net.node_count());
-        println!("  links    {}", net.links.len());
-        println!("  anchors  {}", net.anchor_count());
-        println!("  spacing  {spacing:.6} μm");
-        println!(
+        outln!("network of {}", cfg.source);
+        outln!("  nodes    {}", net.node_count());
+        outln!("  links    {}", net.links.len());
+        outln!("  anchors  {}", net.anchor_count());
+        outln!("  spacing  {spacing:.6} μm");
+        outln!(
             "  extent   ({:.4}, {:.4}, {:.4}) to ({:.4}, {:.4}, {:.4}) μm",
-            lo.x, lo.y, lo.z, hi.x, hi.y, hi.z
+            lo.x,
+            lo.y,
+            lo.z,
+            hi.x,
+            hi.y,
+            hi.z
         );
         if let Some(p) = &a.vtk {
-            println!("  wrote    {}", p.display());
+            outln!("  wrote    {}", p.display());
         }
         if let Some(d) = &a.csv {
-            println!("  wrote    {}/nodes.csv, links.csv", d.display());
+            outln!("  wrote    {}/nodes.csv, links.csv", d.display());
         }
     }
     Ok(())

@@ -22,25 +22,28 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let t0 = std::time::Instant::now();
     let (model, _sol, m) = swimnet::setup::swimmer::newtonian(&cfg, &eval)?;
     if a.json {
-        println!("{}", serde_json::to_string(&m).expect("metrics serialize"));
+        outln!("{}", serde_json::to_string(&m).expect("metrics serialize"));
     } else {
-        println!(
+        outln!(
             "swimmer in a Newtonian fluid ({}; {} nodes, {} elements; {:.1} s)",
             cfg.source,
             model.nodes().len(),
             model.surface.mesh.elements.len(),
             t0.elapsed().as_secs_f64()
         );
-        println!("  speed                 {:.4} μm/s", m.speed_um_s);
-        println!(
+        outln!("  speed                 {:.4} μm/s", m.speed_um_s);
+        outln!(
             "  body rotation rate    {:.4} Hz (period {:.4} s)",
-            m.body_hz, m.body_period_s
+            m.body_hz,
+            m.body_period_s
         );
-        println!("  motor rate (relative) {:.4} Hz", m.motor_hz);
-        println!("  efficiency            {:.5e}", m.efficiency);
-        println!(
+        outln!("  motor rate (relative) {:.4} Hz", m.motor_hz);
+        outln!("  efficiency            {:.5e}", m.efficiency);
+        outln!(
             "  direction             ({:.5}, {:.5}, {:.5})",
-            m.direction[0], m.direction[1], m.direction[2]
+            m.direction[0],
+            m.direction[1],
+            m.direction[2]
         );
     }
     Ok(())

@@ -55,7 +55,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         }
     };
     for f in &written.files {
-        println!("{}", f.display());
+        outln!("{}", f.display());
     }
     Ok(())
 }

@@ -71,13 +71,13 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     )?;
     if a.json {
         let v = serde_json::json!({ "matrix": r, "nodes": nodes, "elements": elements });
-        println!("{v}");
+        outln!("{v}");
     } else {
-        println!("resistance matrix (F, T) = R (U, Ω) about the origin; {nodes} nodes, {elements} elements");
-        println!("units: fN/(μm/s), fN/(rad/s), fN·μm/(μm/s), fN·μm/(rad/s)");
+        outln!("resistance matrix (F, T) = R (U, Ω) about the origin; {nodes} nodes, {elements} elements");
+        outln!("units: fN/(μm/s), fN/(rad/s), fN·μm/(μm/s), fN·μm/(rad/s)");
         for row in &r {
             let s: Vec<String> = row.iter().map(|x| format!("{x:>13.6e}")).collect();
-            println!("{}", s.join(" "));
+            outln!("{}", s.join(" "));
         }
     }
     Ok(())

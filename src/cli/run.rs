@@ -86,10 +86,10 @@ pub fn demo() -> swimnet::Result<()> {
 }
 
 fn report(dir: &std::path::Path) {
-    println!("results in {}/: timeseries.csv, summary.json, swimmer.pvd and network.pvd (ParaView), run.log", dir.display());
+    outln!("results in {}/: timeseries.csv, summary.json, swimmer.pvd and network.pvd (ParaView), run.log", dir.display());
     if let Ok(s) = swimnet::output::RunDir::open(dir).and_then(|r| r.summary()) {
         let v = serde_json::to_value(&s).unwrap_or_default();
-        println!(
+        outln!(
             "  status {}, t = {} s, mean speed {} × Newtonian, min {} / max {}, links destroyed {}, broke free at {}",
             v["status"], v["t_s"], v["mean_speed_norm"], v["min_speed_norm"], v["max_speed_norm"], v["links_destroyed"], v["break_free_time_s"]
         );

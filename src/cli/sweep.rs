@@ -123,7 +123,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         })
         .collect();
     let manifest = Manifest::read(out)?;
-    println!("{}", counts_line(&manifest));
+    outln!("{}", counts_line(&manifest));
     if !failed.is_empty() {
         return Err(Error::invalid(
             "sweep",
@@ -165,13 +165,13 @@ fn status(dir: &Path, json: bool) -> swimnet::Result<()> {
             .map(|r| serde_json::json!({"index": r.index, "id": r.id, "message": r.message}))
             .collect();
         let v = serde_json::json!({"cases": m.rows.len(), "counts": counts, "failed": failed});
-        println!("{}", serde_json::to_string_pretty(&v).expect("serializes"));
+        outln!("{}", serde_json::to_string_pretty(&v).expect("serializes"));
         return Ok(());
     }
-    println!("{}", counts_line(&m));
+    outln!("{}", counts_line(&m));
     for r in &m.rows {
         match r.status {
-            CaseStatus::Failed => println!(
+            CaseStatus::Failed => outln!(
                 "  failed  {:>4} {}: {}",
                 r.index,
                 r.id,
@@ -189,7 +189,7 @@ fn status(dir: &Path, json: bool) -> swimnet::Result<()> {
                         )
                     })
                     .unwrap_or_default();
-                println!("  {:<7} {:>4} {}{at}", r.status.name(), r.index, r.id)
+                outln!("  {:<7} {:>4} {}{at}", r.status.name(), r.index, r.id)
             }
             _ => {}
         }
@@ -235,7 +235,7 @@ fn write_slurm(a: &Args, sweep: &Sweep, out: &Path) -> swimnet::Result<()> {
     let text = script(&o, &name, sweep.len(), &exe, &abs(&sweep.path)?, &out_abs);
     let path = out_abs.join("swimnet.sbatch");
     swimnet::files::write_atomic(&path, text.as_bytes())?;
-    println!(
+    outln!(
         "wrote {} ({} array tasks, one case each); submit with: sbatch {}",
         path.display(),
         sweep.len(),
