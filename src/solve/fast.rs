@@ -28,8 +28,10 @@ struct AnchorSide<'a> {
 
 impl AnchorSide<'_> {
     /// The anchor forces (swimmer frame, into `fa`, which holds the previous ones) that hold
-    /// the anchors at rest given the swimmer's tractions: A_AA f_A = −(u0 + A_AS f_S).
+    /// the anchors at rest given the swimmer's tractions: A_AA f_A = −(u0 + A_AS f_S). `old`
+    /// receives the previous f_A (scratch kept by the caller, so nothing is allocated here).
     /// Returns (|Δf_A|², |f_A|²).
+    #[allow(clippy::too_many_arguments)]
     fn update(
         &self,
         eval: &dyn Evaluator,
@@ -37,6 +39,7 @@ impl AnchorSide<'_> {
         traction: &[DVec3],
         scratch: &mut [DVec3],
         fa: &mut [DVec3],
+        old: &mut Vec<DVec3>,
         stats: &mut AnchorSolveStats,
     ) -> Result<(f64, f64)> {
         eval.surface_velocities(
@@ -50,7 +53,8 @@ impl AnchorSide<'_> {
         for (s, k) in scratch.iter_mut().zip(self.known) {
             *s = -(*k + *s);
         }
-        let old = fa.to_vec();
+        old.clear();
+        old.extend_from_slice(fa);
         self.solver.solve(
             eval,
             self.positions,
@@ -62,7 +66,7 @@ impl AnchorSide<'_> {
             stats,
         )?;
         let (mut diff, mut norm) = (0.0, 0.0);
-        for (new, old) in fa.iter().zip(&old) {
+        for (new, old) in fa.iter().zip(old.iter()) {
             diff += (*new - *old).length_squared();
             norm += new.length_squared();
         }
@@ -244,6 +248,7 @@ impl CoupledSystem {
                 traction,
                 &mut sc.v_anchor,
                 &mut sc.fa_sw,
+                &mut sc.fa_old,
                 &mut self.anchor_stats,
             )?;
         }
@@ -306,13 +311,13 @@ impl CoupledSystem {
                 rotation,
                 epsilon: self.node_epsilon,
             };
-            sc.fa_old.clone_from(&sc.fa_sw);
             let (diff, norm) = anchors.update(
                 eval,
                 &self.model,
                 &sc.traction,
                 &mut sc.v_anchor,
                 &mut sc.fa_sw,
+                &mut sc.fa_old,
                 &mut self.anchor_stats,
             )?;
             if !(diff.is_finite() && norm.is_finite()) {
