@@ -225,6 +225,10 @@ pub struct ContactConfig {
     pub retry_depth: f64,
     /// A node deeper than this at the end of an accepted step stops the run with a diagnosis.
     pub stop_depth: f64,
+    /// With `run.ode.method = "auto"`: at most this many pressed nodes get a column of the
+    /// stiff Jacobian (a finite difference of the right-hand side each, per stiff step), the
+    /// stiffest first; 0 leaves the contact to dopri5's stability cap.
+    pub stiff_columns: usize,
 }
 
 impl Default for ContactConfig {
@@ -232,6 +236,7 @@ impl Default for ContactConfig {
         ContactConfig {
             retry_depth: 1.0,
             stop_depth: 10.0,
+            stiff_columns: 16,
         }
     }
 }

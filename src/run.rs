@@ -414,6 +414,7 @@ fn write_summary(
         steps_accepted: st.accepted,
         steps_rejected: st.rejected,
         steps_rejected_contact: st.rejected_inadmissible,
+        steps_stiff: st.stiff_accepted,
         max_penetration_um: m.deepest_penetration,
         max_penetration_depth_decays: m.deepest_penetration / sim.dynamics.repulsion.decay_length,
         max_penetration_node: m.deepest_node,

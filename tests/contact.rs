@@ -328,3 +328,63 @@ backend = "cpu"
     let moved = DVec3::new(last[1] - 1.0, last[2] - 2.0, last[3] + 3.0);
     assert!(moved.z > 0.9 * moved.length(), "{moved}");
 }
+
+/// The column `name` of a time series.
+fn column(dir: &Path, name: &str) -> Vec<f64> {
+    let ts = fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let mut lines = ts.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| l.split(',').nth(col).unwrap().parse::<f64>().unwrap())
+        .collect()
+}
+
+/// The linearly implicit mode (`run.ode.method = "auto"`) in the aimed contact takes
+/// W-method steps and agrees with a dopri5 run at a tolerance 10⁴ times tighter: the body
+/// centre's path and the pushed node's penetration, row by row.
+#[test]
+fn the_stiff_mode_agrees_with_a_tight_reference_in_contact() {
+    let d = common::tempdir();
+    let run = |sub: &str, extra: &str, rtol: &str| {
+        let dir = d.path().join(sub);
+        fs::create_dir_all(&dir).unwrap();
+        let text = aimed_config(extra)
+            .replace("rtol = 1e-5", rtol)
+            .replace("atol = 1e-7", "atol = 1e-9");
+        let (out, run_dir) = run_case(&dir, &text);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        run_dir
+    };
+    let stiff = run("auto", "method = \"auto\"", "rtol = 1e-5");
+    let reference = run("ref", "method = \"dopri5\"", "rtol = 1e-9");
+    let s = summary(&stiff);
+    let r = summary(&reference);
+    eprintln!(
+        "auto at 1e-5: {} steps ({} W-method), {} rejected, {} RHS; dopri5 at 1e-9: {} steps, {} RHS",
+        s["steps_accepted"], s["steps_stiff"], s["steps_rejected"], s["rhs_evaluations"],
+        r["steps_accepted"], r["rhs_evaluations"]
+    );
+    assert!(s["steps_stiff"].as_u64().unwrap() > 0, "{s}");
+    let (xs, xr) = (column(&stiff, "x_um"), column(&reference, "x_um"));
+    assert_eq!(xs.len(), xr.len());
+    let dx = xs
+        .iter()
+        .zip(&xr)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let travelled = xr.last().unwrap() - xr[0];
+    let (ps, pr) = (penetration_column(&stiff), penetration_column(&reference));
+    let dp = ps
+        .iter()
+        .zip(&pr)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    eprintln!("max |Δx| {dx:.3e} μm of {travelled:.3e} travelled; max |Δ penetration| {dp:.3e} μm");
+    assert!(dx <= 1e-4 * travelled.abs().max(1.0), "{dx}");
+    assert!(dp <= 0.05 * delta(), "{dp}");
+}

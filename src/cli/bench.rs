@@ -213,6 +213,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "contact": contact.as_ref().map(|c| serde_json::json!({
             "node": c.node,
             "steps_per_rotation": c.steps,
+            "stiff_steps_per_rotation": c.stiff_steps,
             "rejected_per_rotation": c.rejected,
             "rhs_per_rotation": c.rhs,
             "rotation_wall_s": c.wall_s,
@@ -260,8 +261,8 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         );
         match &contact {
             Some(c) => outln!(
-                "  in contact (node {} pressed on the body): per rotation {} steps, {} rejected, {} right-hand sides, {:.2} s; deepest penetration {:.3e} μm; estimated stiffness ρ ≈ {:.3e} s⁻¹",
-                c.node, c.steps, c.rejected, c.rhs, c.wall_s, c.max_penetration_um, c.stiffness_per_s
+                "  in contact (node {} pressed on the body): per rotation {} steps ({} of them W-method), {} rejected, {} right-hand sides, {:.2} s; deepest penetration {:.3e} μm; estimated stiffness ρ ≈ {:.3e} s⁻¹",
+                c.node, c.steps, c.stiff_steps, c.rejected, c.rhs, c.wall_s, c.max_penetration_um, c.stiffness_per_s
             ),
             None => outln!("  in contact: no free network node to press on the body"),
         }
@@ -296,6 +297,7 @@ fn stiffness(sim: &Simulation) -> f64 {
 struct Contact {
     node: usize,
     steps: f64,
+    stiff_steps: f64,
     rejected: f64,
     rhs: f64,
     wall_s: f64,
@@ -356,6 +358,7 @@ fn in_contact(
     Ok(Some(Contact {
         node: k,
         steps: st.accepted as f64,
+        stiff_steps: st.stiff_accepted as f64,
         rejected: st.rejected as f64,
         rhs: st.evaluations as f64,
         wall_s: t.elapsed().as_secs_f64(),

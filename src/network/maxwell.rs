@@ -74,6 +74,25 @@ impl Network {
         });
     }
 
+    /// ∂(dℓ/dt)/∂ℓ = −(E ℓ0/η) |y_j − y_i|/ℓ² of every intact Maxwell link with a finite
+    /// relaxation (the exact diagonal of the rest lengths' Jacobian), as (link, value).
+    pub fn rest_length_jacobian(&self, pos: &[DVec3], rest: &[f64], out: &mut Vec<(usize, f64)>) {
+        let l = &self.links;
+        out.clear();
+        for e in 0..l.len() {
+            let eta = l.viscosity[e];
+            let stiff = l.effective_stiffness(e);
+            if stiff == 0.0 || eta.is_infinite() {
+                continue;
+            }
+            let len = (pos[l.j[e] as usize] - pos[l.i[e] as usize]).length();
+            out.push((
+                e,
+                -stiff * l.rest_length0[e] / eta * len / (rest[e] * rest[e]),
+            ));
+        }
+    }
+
     /// PE = Σ ℓ0³ E (|y_j − y_i|/ℓ − 1)² over intact links. Summed in fixed chunks, so the
     /// result does not depend on how rayon schedules the work.
     pub fn potential_energy(&self, pos: &[DVec3], rest: &[f64]) -> f64 {

@@ -17,6 +17,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::rosw::{self, StiffJacobian};
 use super::Rhs;
 use crate::error::{Error, Result};
 
@@ -82,6 +83,9 @@ const ALPHA: f64 = 0.2 - 0.75 * BETA;
 const STABILITY_BOUNDARY: f64 = 3.3;
 /// Consecutive halvings of a step for an inadmissible end state before it is taken anyway.
 pub const MAX_INADMISSIBLE_TRIES: u32 = 8;
+/// `auto` takes a W-method step where the stiff Jacobian's spectral radius times the step
+/// that accuracy asks for exceeds this (about where dopri5's stability cap would cut it).
+const STIFF_SWITCH: f64 = 3.0;
 
 /// The continuous extension over the last accepted step [t₀, t₀ + h].
 struct Dense {
@@ -90,10 +94,26 @@ struct Dense {
     r: [Vec<f64>; 5],
 }
 
+/// Which steps the integrator takes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OdeMethod {
+    /// Dormand–Prince 5(4) steps, and a step of the linearly implicit W-method ROS34PW2
+    /// wherever the right-hand side's stiff Jacobian says dopri5's stability would limit the
+    /// step below what accuracy allows (`crate::ode::rosw`). Opt-in: measured in
+    /// docs/model.md, it halves the right-hand sides of a rotation in contact but gains
+    /// nothing over a whole contact run at rtol 10⁻⁶ (its order 3 limits the step there).
+    Auto,
+    /// Dormand–Prince 5(4) steps only (with the stability cap).
+    #[default]
+    Dopri5,
+}
+
 /// Tolerances and step limits.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OdeOptions {
+    pub method: OdeMethod,
     pub rtol: f64,
     pub atol: f64,
     /// Largest step, s (0: none).
@@ -108,6 +128,7 @@ pub struct OdeOptions {
 impl Default for OdeOptions {
     fn default() -> Self {
         OdeOptions {
+            method: OdeMethod::Dopri5,
             rtol: 1e-6,
             atol: 1e-8,
             h_max: 0.0,
@@ -137,6 +158,15 @@ pub struct Dopri5State {
     pub err_prev: f64,
     /// The step that stability allows, 3.3·safety/ρ, from the last step (∞: no estimate).
     pub h_stable: f64,
+    /// Of the accepted steps, those taken by the W-method.
+    #[serde(default)]
+    pub stiff_accepted: u64,
+    /// The last accepted step was a W-method step.
+    #[serde(default)]
+    pub last_stiff: bool,
+    /// The step the error control asked for before the stability cap cut it (0: as `h`).
+    #[serde(default)]
+    pub h_accurate: f64,
 }
 
 pub struct Dopri5 {
@@ -148,6 +178,8 @@ pub struct Dopri5 {
     y_six: Vec<f64>,
     y_new: Vec<f64>,
     dense: Option<Dense>,
+    /// The stiff Jacobian at the start of the current step.
+    jac: StiffJacobian,
 }
 
 impl Dopri5 {
@@ -160,12 +192,16 @@ impl Dopri5 {
             y_six: vec![0.0; dim],
             y_new: vec![0.0; dim],
             dense: None,
+            jac: StiffJacobian::default(),
         }
     }
 
     /// Keep the continuous extension of the step of size h from (t, y) just taken (y_new and
     /// the stages are those of the step).
-    fn keep_dense(&mut self, t: f64, y: &[f64], h: f64) {
+    /// After a W-method step (`hermite`) the extension is the cubic Hermite interpolant of
+    /// y, y_new, f(y) = k₁ and f(y_new) = k₇ (the same formula with r₅ = 0), of order 3 like
+    /// the method.
+    fn keep_dense(&mut self, t: f64, y: &[f64], h: f64, hermite: bool) {
         let n = y.len();
         let d = self.dense.get_or_insert_with(|| Dense {
             t0: 0.0,
@@ -182,11 +218,15 @@ impl Dopri5 {
             r2[i] = dy;
             r3[i] = b;
             r4[i] = dy - h * self.k[6][i] - b;
-            let mut acc = 0.0;
-            for j in 0..7 {
-                acc += D[j] * self.k[j][i];
-            }
-            r5[i] = h * acc;
+            r5[i] = if hermite {
+                0.0
+            } else {
+                let mut acc = 0.0;
+                for j in 0..7 {
+                    acc += D[j] * self.k[j][i];
+                }
+                h * acc
+            };
         }
     }
 
@@ -281,6 +321,88 @@ impl Dopri5 {
         }
     }
 
+    /// One trial step of the W-method ROS34PW2 of size h from (t, y) with W = `self.jac`
+    /// (k₁ = f(t, y) on entry): the order-3 result in `y_new`, the error norm of the embedded
+    /// order-2 one. The stage increments K_i go to k₂…k₅, the stage state to `tmp`, f at it to
+    /// k₇, Σ γ_ij K_j to k₆. f(y_new) is not evaluated here (see [`Dopri5::finish_stiff`]).
+    fn trial_w(&mut self, rhs: &mut dyn Rhs, t: f64, y: &[f64], h: f64) -> Result<f64> {
+        let n = y.len();
+        let s = h * rosw::GAMMA;
+        for st in 0..4 {
+            if st > 0 {
+                for i in 0..n {
+                    let (mut a, mut g) = (0.0, 0.0);
+                    for j in 0..st {
+                        a += rosw::ALPHA[st][j] * self.k[1 + j][i];
+                        g += rosw::GAMMAS[st][j] * self.k[1 + j][i];
+                    }
+                    self.tmp[i] = y[i] + a;
+                    self.k[5][i] = g;
+                }
+                let (before, after) = self.k.split_at_mut(6);
+                rhs.eval(t + rosw::abscissa(st) * h, &self.tmp, &mut after[0])?;
+                self.state.evaluations += 1;
+                let (ks, sums) = before.split_at_mut(5);
+                let (f, ks) = (&after[0], &mut ks[1 + st]);
+                for i in 0..n {
+                    ks[i] = h * f[i];
+                }
+                self.jac.mul_add(h, &sums[0], ks);
+            } else {
+                let (f, rest) = self.k.split_at_mut(1);
+                for i in 0..n {
+                    rest[0][i] = h * f[0][i];
+                }
+            }
+            if !self.jac.solve(s, &mut self.k[1 + st]) {
+                return Ok(f64::INFINITY);
+            }
+        }
+        let (rtol, atol) = (self.options.rtol, self.options.atol);
+        let mut sum = 0.0;
+        for i in 0..n {
+            let (mut acc, mut e) = (0.0, 0.0);
+            for j in 0..4 {
+                acc += rosw::B[j] * self.k[1 + j][i];
+                e += (rosw::B[j] - rosw::B_HAT[j]) * self.k[1 + j][i];
+            }
+            self.y_new[i] = y[i] + acc;
+            let sc = atol + rtol * y[i].abs().max(self.y_new[i].abs());
+            let r = e / sc;
+            sum += r * r;
+        }
+        Ok((sum / n.max(1) as f64).sqrt())
+    }
+
+    /// After an accepted W-method step: f(t_new, y_new) into k₇ (the next step's k₁ and the
+    /// end slope of the Hermite extension).
+    fn finish_stiff(&mut self, rhs: &mut dyn Rhs, t_new: f64) -> Result<()> {
+        rhs.eval(t_new, &self.y_new, &mut self.k[6])?;
+        self.state.evaluations += 1;
+        Ok(())
+    }
+
+    /// A W-method step of fixed size h with the stiff Jacobian at (t, y): for order tests.
+    pub fn step_fixed_stiff(
+        &mut self,
+        rhs: &mut dyn Rhs,
+        t: &mut f64,
+        y: &mut [f64],
+        h: f64,
+    ) -> Result<f64> {
+        self.ensure_fsal(rhs, *t, y)?;
+        self.state.evaluations += rhs.stiff_jacobian(*t, y, &self.k[0], h, &mut self.jac)?;
+        let err = self.trial_w(rhs, *t, y, h)?;
+        self.finish_stiff(rhs, *t + h)?;
+        self.keep_dense(*t, y, h, true);
+        y.copy_from_slice(&self.y_new);
+        *t += h;
+        self.keep_fsal();
+        self.state.accepted += 1;
+        self.state.stiff_accepted += 1;
+        Ok(err)
+    }
+
     /// A step of fixed size h (no error control): for order tests.
     pub fn step_fixed(
         &mut self,
@@ -291,7 +413,7 @@ impl Dopri5 {
     ) -> Result<f64> {
         self.ensure_fsal(rhs, *t, y)?;
         let err = self.trial(rhs, *t, y, h)?;
-        self.keep_dense(*t, y, h);
+        self.keep_dense(*t, y, h, false);
         y.copy_from_slice(&self.y_new);
         *t += h;
         self.keep_fsal();
@@ -300,6 +422,11 @@ impl Dopri5 {
     }
 
     /// One accepted adaptive step from (t, y), not beyond `t_max`. Updates t and y.
+    ///
+    /// With `method = auto` the step is a W-method step when the right-hand side's stiff
+    /// Jacobian at (t, y) has a spectral radius ρ_W with ρ_W·h > 3 for the step h that the
+    /// error control asks for (dopri5 would be held below it by stability), else a dopri5 step.
+    /// The error controller's memory is cleared when the kind of step changes.
     pub fn step(
         &mut self,
         rhs: &mut dyn Rhs,
@@ -310,6 +437,33 @@ impl Dopri5 {
         self.ensure_fsal(rhs, *t, y)?;
         if self.state.h <= 0.0 {
             self.state.h = self.initial_step(y);
+        }
+        let rho_w = match self.options.method {
+            OdeMethod::Dopri5 => 0.0,
+            OdeMethod::Auto => {
+                let h_hint = self.state.h_accurate.max(self.state.h);
+                self.state.evaluations +=
+                    rhs.stiff_jacobian(*t, y, &self.k[0], h_hint, &mut self.jac)?;
+                if self.jac.admissible() {
+                    self.jac.spectral_radius()
+                } else {
+                    0.0
+                }
+            }
+        };
+        // The step accuracy asked for, before the stability cap.
+        if self.state.h_accurate <= 0.0 {
+            self.state.h_accurate = self.state.h;
+        }
+        let stiff = rho_w * self.state.h_accurate > STIFF_SWITCH;
+        if stiff != self.state.last_stiff {
+            self.state.err_prev = 0.0;
+            if stiff {
+                self.state.h = self.state.h_accurate;
+            } else {
+                self.state.h = self.state.h.min(self.state.h_accurate);
+                self.state.h_stable = f64::INFINITY;
+            }
         }
         let mut inadmissible_tries = 0;
         loop {
@@ -328,7 +482,13 @@ impl Dopri5 {
                     *t, self.options.h_min
                 )));
             }
-            let err = self.trial(rhs, *t, y, h)?;
+            let err = if stiff {
+                self.trial_w(rhs, *t, y, h)?
+            } else {
+                self.trial(rhs, *t, y, h)?
+            };
+            // The error exponent: 1/(q + 1) for the embedded order q (4 or 2).
+            let expo = if stiff { 1.0 / 3.0 } else { 0.2 };
             if !err.is_finite() {
                 // treat as a failed step: shrink hard
                 self.state.h = 0.1 * h;
@@ -351,20 +511,35 @@ impl Dopri5 {
                     self.state.last_rejected = true;
                     continue;
                 }
-                let rho = self.spectral_radius();
-                self.keep_dense(*t, y, h);
+                let rho = if stiff {
+                    self.finish_stiff(rhs, t_new)?;
+                    0.0
+                } else {
+                    self.spectral_radius()
+                };
+                self.keep_dense(*t, y, h, stiff);
                 y.copy_from_slice(&self.y_new);
                 *t = t_new;
                 self.keep_fsal();
                 self.state.accepted += 1;
-                // Proportional–integral control (Gustafsson; Hairer's DOPRI5).
+                if stiff {
+                    self.state.stiff_accepted += 1;
+                }
+                self.state.last_stiff = stiff;
+                // Proportional–integral control (Gustafsson; Hairer's DOPRI5); the W-method
+                // steps use the plain controller (β = 0).
                 let e = err.max(1e-4);
                 let prev = if self.state.err_prev > 0.0 {
                     self.state.err_prev
                 } else {
                     e
                 };
-                let mut fac = (0.9 * e.powf(-ALPHA) * prev.powf(BETA)).clamp(0.2, 5.0);
+                let mut fac = if stiff {
+                    0.9 * e.powf(-expo)
+                } else {
+                    0.9 * e.powf(-ALPHA) * prev.powf(BETA)
+                }
+                .clamp(0.2, 5.0);
                 if self.state.last_rejected {
                     fac = fac.min(1.0);
                 }
@@ -374,6 +549,7 @@ impl Dopri5 {
                 if clamped {
                     h_next = h_next.max(self.state.h);
                 }
+                self.state.h_accurate = h_next;
                 let safety = self.options.stability_safety;
                 self.state.h_stable = if safety > 0.0 && rho > 0.0 {
                     safety * STABILITY_BOUNDARY / rho
@@ -389,8 +565,9 @@ impl Dopri5 {
                 self.state.last_rejected = false;
                 return Ok(());
             }
-            let fac = (0.9 * err.powf(-0.2)).clamp(0.2, 1.0);
+            let fac = (0.9 * err.powf(-expo)).clamp(0.2, 1.0);
             self.state.h = h * fac;
+            self.state.h_accurate = self.state.h;
             self.state.rejected += 1;
             self.state.last_rejected = true;
         }
@@ -536,6 +713,184 @@ mod tests {
                 }
                 ig.step(&mut Oscillator, &mut t, &mut y, 100.0).unwrap();
             }
+            (t, y)
+        };
+        assert_eq!(run(false), run(true));
+    }
+    /// Prothero–Robinson as an autonomous system (the clock is component 1):
+    /// y₀' = −λ(y₀ − cos y₁) − sin y₁, y₁' = 1, solution y₀ = cos t. The stiff Jacobian offered
+    /// is λ(1 + e) on component 0, i.e. wrong by the factor 1 + e.
+    struct ProtheroRobinson {
+        lambda: f64,
+        e: f64,
+    }
+    impl Rhs for ProtheroRobinson {
+        fn eval(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+            dy[0] = -self.lambda * (y[0] - y[1].cos()) - y[1].sin();
+            dy[1] = 1.0;
+            Ok(())
+        }
+        fn stiff_jacobian(
+            &mut self,
+            _t: f64,
+            _y: &[f64],
+            _f: &[f64],
+            _h: f64,
+            jac: &mut StiffJacobian,
+        ) -> Result<u64> {
+            jac.clear();
+            jac.diagonal.push((0, -self.lambda * (1.0 + self.e)));
+            Ok(0)
+        }
+    }
+
+    fn prothero_robinson(method: OdeMethod, e: f64) -> (f64, Dopri5State) {
+        let mut ig = Dopri5::new(
+            2,
+            OdeOptions {
+                method,
+                rtol: 1e-6,
+                atol: 1e-6,
+                ..OdeOptions::default()
+            },
+        );
+        let mut rhs = ProtheroRobinson { lambda: 1e4, e };
+        let (mut t, mut y) = (0.0, vec![1.0, 0.0]);
+        let mut worst: f64 = 0.0;
+        while t < 10.0 {
+            ig.step(&mut rhs, &mut t, &mut y, 10.0).unwrap();
+            worst = worst.max((y[0] - y[1].cos()).abs());
+        }
+        assert_eq!(t, 10.0);
+        (worst, ig.state)
+    }
+
+    /// On a stiff problem (λ = 10⁴) dopri5 alone is held to h ≈ 3/λ; the auto mode takes
+    /// W-method steps set by accuracy and stays within the tolerance with a Jacobian exact or
+    /// 0.1 % off (the gain falls fast with the Jacobian's error: 10⁻³ off costs ten times the
+    /// steps of the exact one). With one 20 % off it gains nothing, but it is as accurate.
+    #[test]
+    fn stiff_mode_takes_accurate_long_steps() {
+        let (err_explicit, explicit) = prothero_robinson(OdeMethod::Dopri5, 0.0);
+        assert!(explicit.accepted > 10_000, "{explicit:?}");
+        assert!(err_explicit < 1e-5, "{err_explicit}");
+        for (e, gain) in [(-1e-3, 5), (0.0, 100), (1e-3, 5)] {
+            let (err, st) = prothero_robinson(OdeMethod::Auto, e);
+            assert!(err < 1e-5, "e = {e}: error {err}, {st:?}");
+            assert!(
+                st.accepted < explicit.accepted / gain,
+                "e = {e}: {} steps against {}",
+                st.accepted,
+                explicit.accepted
+            );
+            assert!(st.stiff_accepted > st.accepted / 2, "e = {e}: {st:?}");
+            assert!(st.rejected <= st.accepted / 5 + 2, "e = {e}: {st:?}");
+        }
+        for e in [-0.2, 1.0] {
+            let (err, st) = prothero_robinson(OdeMethod::Auto, e);
+            assert!(err < 1e-5, "e = {e}: error {err}, {st:?}");
+        }
+    }
+
+    /// y₀' = y₀ cos y₁, y₁' = 1 (y₀ = exp(sin t)), with an arbitrary W (a decaying diagonal
+    /// entry and a radial block on no real stiffness): the W-method step is of order 3.
+    struct ExpSinClock;
+    impl Rhs for ExpSinClock {
+        fn eval(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+            dy[0] = y[0] * y[1].cos();
+            dy[1] = 1.0;
+            dy[2] = -y[2] + y[0];
+            dy[3] = 0.0;
+            dy[4] = 0.0;
+            Ok(())
+        }
+        fn stiff_jacobian(
+            &mut self,
+            _t: f64,
+            _y: &[f64],
+            _f: &[f64],
+            _h: f64,
+            jac: &mut StiffJacobian,
+        ) -> Result<u64> {
+            jac.clear();
+            jac.diagonal.push((0, -2.0));
+            jac.low_rank
+                .push((vec![0.0, 0.0, -1.8, 0.0, -2.4], vec![(2, 0.6), (4, 0.8)]));
+            Ok(0)
+        }
+    }
+
+    #[test]
+    fn stiff_step_is_third_order_whatever_w() {
+        let err = |n: usize| {
+            let mut ig = Dopri5::new(5, OdeOptions::default());
+            let (mut t, mut y) = (0.0, vec![1.0, 0.0, 0.5, 0.0, 0.0]);
+            let h = 2.0 / n as f64;
+            for _ in 0..n {
+                ig.step_fixed_stiff(&mut ExpSinClock, &mut t, &mut y, h)
+                    .unwrap();
+            }
+            (y[0] - 2f64.sin().exp()).abs()
+        };
+        let errs: Vec<f64> = [20, 40, 80, 160].iter().map(|&n| err(n)).collect();
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!((order - 3.0).abs() < 0.3, "order {order} from {errs:?}");
+        }
+    }
+
+    /// The Hermite extension of a W-method step: exact at both ends, local error O(h⁴).
+    #[test]
+    fn stiff_dense_output_is_third_order() {
+        let err = |h: f64| {
+            let mut ig = Dopri5::new(5, OdeOptions::default());
+            let mut t = 0.3;
+            let mut y = vec![0.3f64.sin().exp(), 0.3, 0.5, 0.0, 0.0];
+            let y0 = y[0];
+            ig.step_fixed_stiff(&mut ExpSinClock, &mut t, &mut y, h)
+                .unwrap();
+            let mut out = [0.0; 5];
+            assert!(ig.interpolate(0.3, &mut out));
+            assert!((out[0] - y0).abs() <= 1e-15);
+            assert!(ig.interpolate(0.3 + h, &mut out));
+            assert!((out[0] - y[0]).abs() <= 1e-15);
+            let tm = 0.3 + 0.37 * h;
+            assert!(ig.interpolate(tm, &mut out));
+            (out[0] - tm.sin().exp()).abs()
+        };
+        let errs: Vec<f64> = [0.2, 0.1, 0.05].iter().map(|&h| err(h)).collect();
+        for w in errs.windows(2) {
+            let order = (w[0] / w[1]).log2();
+            assert!(order >= 3.6, "local order {order} from {errs:?}");
+        }
+    }
+
+    /// Saving and restoring the state in the middle of a run that switches between the two
+    /// kinds of step gives bit-identical results.
+    #[test]
+    fn stiff_mode_restart_round_trips() {
+        let opts = OdeOptions {
+            method: OdeMethod::Auto,
+            rtol: 1e-6,
+            atol: 1e-6,
+            ..OdeOptions::default()
+        };
+        let run = |split: bool| {
+            let mut ig = Dopri5::new(2, opts);
+            let mut rhs = ProtheroRobinson {
+                lambda: 1e4,
+                e: 0.1,
+            };
+            let (mut t, mut y) = (0.0, vec![1.0, 0.0]);
+            for k in 0..60 {
+                if split && k == 23 {
+                    let saved = ig.state.clone();
+                    ig = Dopri5::new(2, opts);
+                    ig.state = saved;
+                }
+                ig.step(&mut rhs, &mut t, &mut y, 100.0).unwrap();
+            }
+            assert!(ig.state.stiff_accepted > 0);
             (t, y)
         };
         assert_eq!(run(false), run(true));

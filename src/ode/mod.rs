@@ -9,8 +9,10 @@
 //! [`Rhs`] trait, so another method can be added beside it.
 
 pub mod dopri5;
+pub mod rosw;
 
-pub use dopri5::{Dopri5, Dopri5State, OdeOptions};
+pub use dopri5::{Dopri5, Dopri5State, OdeMethod, OdeOptions};
+pub use rosw::StiffJacobian;
 
 /// A right-hand side dy/dt = f(t, y).
 pub trait Rhs {
@@ -21,5 +23,24 @@ pub trait Rhs {
     /// The default admits every state.
     fn admissible(&mut self, _t_new: f64, _y_new: &[f64], _y_old: &[f64]) -> crate::Result<bool> {
         Ok(true)
+    }
+
+    /// A sparse approximation of the stiff part of ∂f/∂y at (t, y) for the integrator's
+    /// linearly implicit mode ([`rosw`]): any W keeps the method's order, a good one lets it
+    /// take steps far beyond dopri5's stability limit. The default (and an empty `jac`) says
+    /// there is no stiffness to treat.
+    ///
+    /// `f` is f(t, y) and `h` the step about to be tried (a hint for what is stiff at it).
+    /// Returns how many right-hand sides it evaluated (finite-difference columns).
+    fn stiff_jacobian(
+        &mut self,
+        _t: f64,
+        _y: &[f64],
+        _f: &[f64],
+        _h: f64,
+        jac: &mut StiffJacobian,
+    ) -> crate::Result<u64> {
+        jac.clear();
+        Ok(0)
     }
 }

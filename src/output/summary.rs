@@ -47,6 +47,9 @@ pub struct Summary {
     pub steps_accepted: u64,
     pub steps_rejected: u64,
     pub steps_rejected_contact: u64,
+    /// Of the accepted steps, those taken by the linearly implicit W-method.
+    #[serde(default)]
+    pub steps_stiff: u64,
     pub max_penetration_um: f64,
     pub max_penetration_depth_decays: f64,
     pub max_penetration_node: Option<usize>,
@@ -114,6 +117,7 @@ mod tests {
             steps_accepted: 10,
             steps_rejected: 2,
             steps_rejected_contact: 1,
+            steps_stiff: 4,
             max_penetration_um: 1e-3,
             max_penetration_depth_decays: 0.12,
             max_penetration_node: Some(7),
@@ -138,6 +142,6 @@ mod tests {
         let mut sorted = keys.clone();
         sorted.sort();
         assert_eq!(keys, sorted);
-        assert_eq!(keys.len(), 30);
+        assert_eq!(keys.len(), 31);
     }
 }

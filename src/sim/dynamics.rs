@@ -7,7 +7,7 @@ use crate::backend::Evaluator;
 use crate::error::{Error, Result};
 use crate::network::repulsion::Repulsion;
 use crate::network::Network;
-use crate::ode::Rhs;
+use crate::ode::{Rhs, StiffJacobian};
 use crate::solve::{CoupledSolution, CoupledSystem, Instant, WarmStart};
 
 /// Buffers reused by every evaluation.
@@ -19,7 +19,27 @@ pub struct Work {
     pub link_force: Vec<DVec3>,
     pub node_force: Vec<DVec3>,
     pub repulsion: Vec<DVec3>,
+    /// Scratch of the stiff Jacobian: a perturbed state, f there, the rest lengths' diagonal.
+    pub perturbed: Vec<f64>,
+    pub column: Vec<f64>,
+    pub rest_diagonal: Vec<(usize, f64)>,
 }
+
+/// How the stiff Jacobian of the linearly implicit steps is formed (`crate::ode::rosw`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StiffSettings {
+    /// An estimate of a pressed node's radial mobility relative to the body, μm/(s·fN):
+    /// half the free-space self-mobility 1/(4πμε_N) (measured 0.497 of it at the paper's
+    /// parameters, docs/model.md). It only picks the nodes whose column is worth computing
+    /// (estimated |λ|·h > 1); the columns themselves are finite differences of the full
+    /// right-hand side. 0 leaves the contact out of the stiff Jacobian.
+    pub contact_mobility: f64,
+    /// At most this many pressed nodes get a column (the stiffest first).
+    pub max_columns: usize,
+}
+
+/// The finite-difference step of a contact column, in units of the repulsion length δ.
+const COLUMN_STEP_DECAYS: f64 = 1e-3;
 
 /// The deepest penetration of a free network node into the body at one state.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -56,6 +76,7 @@ pub struct Dynamics {
     /// Coupling iterations summed over all evaluations (for benchmarks).
     pub total_iterations: u64,
     pub contact: ContactLimits,
+    pub stiff: StiffSettings,
     pub work: Work,
 }
 
@@ -151,6 +172,88 @@ impl Rhs for Dynamics {
             )));
         }
         Ok(())
+    }
+
+    /// W for the linearly implicit steps: the exact diagonal ∂(dℓ/dt)/∂ℓ of the rest lengths
+    /// of relaxing links, and for each pressed node i (free, repulsion on, estimated
+    /// |λ|·h > 1) the term u_i v_iᵀ: v_i = ∂r_i/∂y (n_i on y_i, −n_i on X; r_i = |y_i − X|,
+    /// on which the stiff repulsion depends) and u_i = ∂f/∂r_i, the column of the full
+    /// right-hand side by a forward difference (y_i moved by 10⁻³ δ along n_i: one coupled
+    /// solve per column; their number is returned and counted with the evaluations).
+    fn stiff_jacobian(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        f: &[f64],
+        h: f64,
+        jac: &mut StiffJacobian,
+    ) -> Result<u64> {
+        jac.clear();
+        self.forces(y);
+        let layout = self.layout;
+        {
+            let state = layout.view(y);
+            let w = &mut self.work;
+            self.network
+                .rest_length_jacobian(&w.pos, state.rest_lengths(), &mut w.rest_diagonal);
+            let base = layout.rest_offset();
+            jac.diagonal
+                .extend(w.rest_diagonal.iter().map(|&(e, d)| (base + e, d)));
+        }
+        let m = self.stiff.contact_mobility;
+        if m <= 0.0 || self.stiff.max_columns == 0 {
+            return Ok(0);
+        }
+        let x = layout.view(y).centre();
+        let delta = self.repulsion.decay_length;
+        // (estimated |λ|, node, n)
+        let mut pressed: Vec<(f64, usize, DVec3)> = Vec::new();
+        for (k, r) in self.work.repulsion.iter().enumerate() {
+            if self.network.anchored[k] || *r == DVec3::ZERO {
+                continue;
+            }
+            let p = self.work.pos[k] - x;
+            let n = p / p.length();
+            let lam = m * r.dot(n).max(0.0) / delta;
+            if lam * h > 1.0 {
+                pressed.push((lam, k, n));
+            }
+        }
+        if pressed.is_empty() {
+            return Ok(0);
+        }
+        pressed.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        pressed.truncate(self.stiff.max_columns);
+        let eps = COLUMN_STEP_DECAYS * delta;
+        let c0 = layout.centre_offset();
+        let mut perturbed = std::mem::take(&mut self.work.perturbed);
+        let mut column = std::mem::take(&mut self.work.column);
+        perturbed.clear();
+        perturbed.extend_from_slice(y);
+        column.resize(y.len(), 0.0);
+        for &(_, k, n) in &pressed {
+            let i0 = layout.node_offset(k);
+            for a in 0..3 {
+                perturbed[i0 + a] = y[i0 + a] + eps * n[a];
+            }
+            let res = self.eval(t, &perturbed, &mut column);
+            perturbed[i0..i0 + 3].copy_from_slice(&y[i0..i0 + 3]);
+            if let Err(e) = res {
+                self.work.perturbed = perturbed;
+                self.work.column = column;
+                return Err(e);
+            }
+            let u: Vec<f64> = column.iter().zip(f).map(|(a, b)| (a - b) / eps).collect();
+            let mut v = Vec::with_capacity(6);
+            for a in 0..3 {
+                v.push((i0 + a, n[a]));
+                v.push((c0 + a, -n[a]));
+            }
+            jac.low_rank.push((u, v));
+        }
+        self.work.perturbed = perturbed;
+        self.work.column = column;
+        Ok(pressed.len() as u64)
     }
 
     /// SPEC §5: a step that ends with a node deeper than the retry depth, and deeper than the

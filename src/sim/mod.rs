@@ -233,6 +233,14 @@ impl Simulation {
                 retry: c.network.contact.retry_depth * decay,
                 stop: c.network.contact.stop_depth * decay,
             },
+            stiff: dynamics::StiffSettings {
+                contact_mobility: if c.network.contact.stiff_columns > 0 {
+                    0.5 / (4.0 * std::f64::consts::PI * c.fluid.viscosity * c.network.epsilon)
+                } else {
+                    0.0
+                },
+                max_columns: c.network.contact.stiff_columns,
+            },
             warm: Default::default(),
             network,
             eval,

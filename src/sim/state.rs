@@ -31,6 +31,21 @@ impl Layout {
         NODES + 3 * self.nodes
     }
 
+    /// The index of X's first component.
+    pub fn centre_offset(&self) -> usize {
+        CENTRE
+    }
+
+    /// The index of node k's first component.
+    pub fn node_offset(&self, k: usize) -> usize {
+        NODES + 3 * k
+    }
+
+    /// The index of the first rest length.
+    pub fn rest_offset(&self) -> usize {
+        self.rest()
+    }
+
     /// The length of a state vector.
     pub fn dim(&self) -> usize {
         self.rest() + self.links
