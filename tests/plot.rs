@@ -251,4 +251,29 @@ fn runs_are_compared_and_a_sweep_is_plotted_from_its_summaries() {
     for f in &w.figures {
         check_files(f, &out);
     }
+    // The collected table alone, moved away from its folder, gives the same figures.
+    ok(&swimnet(&["collect", sw.to_str().unwrap()]));
+    let lone = d.path().join("elsewhere");
+    fs::create_dir_all(&lone).unwrap();
+    fs::copy(sw.join("summary.csv"), lone.join("summary.csv")).unwrap();
+    let out2 = d.path().join("tplots");
+    fs::create_dir_all(&out2).unwrap();
+    let w2 = sweep::plot_table(&lone.join("summary.csv"), &out2).unwrap();
+    assert_eq!(w2.figures.len(), w.figures.len());
+    for (a, b) in w.figures.iter().zip(&w2.figures) {
+        assert_eq!(a.name, b.name);
+        for (pa, pb) in a.panels.iter().zip(&b.panels) {
+            assert_eq!(pa.title, pb.title);
+            for (sa, sb) in pa.series.iter().zip(&pb.series) {
+                assert_eq!((&sa.label, &sa.x, &sa.y), (&sb.label, &sb.x, &sb.y));
+            }
+        }
+        check_files(b, &out2);
+    }
+    // A file that is not a collected table is refused with its name.
+    fs::write(lone.join("bad.csv"), "a,b\n1,2\n").unwrap();
+    let e = sweep::plot_table(&lone.join("bad.csv"), &out2)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad.csv") && e.contains("id"), "{e}");
 }

@@ -5,7 +5,8 @@ use swimnet::Error;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// A run folder, a sweep folder, or several run folders (compared in one figure).
+    /// A run folder, a sweep folder, a sweep's collected summary.csv, or several run folders
+    /// (compared in one figure).
     #[arg(required = true, value_name = "DIR")]
     pub dirs: Vec<PathBuf>,
     /// Where the figures go (default: DIR/plots for one folder, ./plots for several).
@@ -26,6 +27,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         }
     }
     let out = a.out.clone().unwrap_or_else(|| match a.dirs.as_slice() {
+        [one] if one.is_file() => one.with_file_name("plots"),
         [one] => one.join("plots"),
         _ => PathBuf::from("plots"),
     });
@@ -36,6 +38,15 @@ pub fn run(a: Args) -> swimnet::Result<()> {
                 return Err(Error::invalid("--times", "the views are figures of a run; a sweep folder has none (plot one of its runs/<id>)"));
             }
             swimnet::plot::sweep::plot_sweep(one, &out)?
+        }
+        [one] if one.is_file() => {
+            if a.times.is_some() {
+                return Err(Error::invalid(
+                    "--times",
+                    "the views are figures of a run; a collected table has none",
+                ));
+            }
+            swimnet::plot::sweep::plot_table(one, &out)?
         }
         [one] => swimnet::plot::run::plot_run(
             one,

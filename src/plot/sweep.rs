@@ -2,7 +2,8 @@
 //! `sweep_speed` (minimum, mean, maximum normalized speed and mean PE against the swept
 //! stiffness, log axis) and `sweep_links` (links destroyed), one curve per value of a second
 //! key (η), panels side by side for a third (dissolution off/on). Only completed cases are
-//! drawn; the titles say how many.
+//! drawn; the titles say how many. A collected `summary.csv` alone can be plotted too
+//! ([`plot_table`]).
 
 use std::path::Path;
 
@@ -131,6 +132,44 @@ pub fn plot_sweep(dir: &Path, out: &Path) -> Result<Written> {
     let manifest = Manifest::read(dir)?;
     let table = Table::parse(&collect::table(dir)?);
     let figs = sweep_figures(&manifest.keys, &table)?;
+    let mut w = Written::default();
+    for f in figs {
+        w.figure(out, f)?;
+    }
+    Ok(w)
+}
+
+/// The sweep figures of a collected table alone (`DIR/summary.csv`, copied from a cluster or
+/// joined from several collects), into `out`. The swept keys are its columns between `id`
+/// and `status`, as `swimnet collect` writes them.
+pub fn plot_table(path: &Path, out: &Path) -> Result<Written> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let table = Table::parse(&text);
+    let (Some(id), Some(status)) = (table.col("id"), table.col("status")) else {
+        return Err(Error::Config {
+            file: path.display().to_string(),
+            message: "not a collected sweep table: expected the columns index, id, the swept keys and status (as `swimnet collect` writes summary.csv)".into(),
+        });
+    };
+    if status <= id + 1 {
+        return Err(Error::Config {
+            file: path.display().to_string(),
+            message: "no swept keys between the columns id and status".into(),
+        });
+    }
+    if let Some(k) = table.rows.iter().position(|r| r.len() != table.head.len()) {
+        return Err(Error::Config {
+            file: path.display().to_string(),
+            message: format!(
+                "row {} has {} fields, the header {}",
+                k + 2,
+                table.rows[k].len(),
+                table.head.len()
+            ),
+        });
+    }
+    let keys = table.head[id + 1..status].to_vec();
+    let figs = sweep_figures(&keys, &table)?;
     let mut w = Written::default();
     for f in figs {
         w.figure(out, f)?;
