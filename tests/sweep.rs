@@ -277,6 +277,17 @@ fn a_killed_sweep_restarted_runs_only_what_is_missing_and_ends_the_same() {
         "9",
     ]);
     assert!(!r.status.success(), "the sweep should have been killed");
+    // Case 0's folder as an older swimnet wrote it: a key added since (with its default)
+    // missing from its config.toml. It is still this case, and done.
+    let c0 = b.join("runs/000_stiffness-0_dissolution-false/config.toml");
+    let text = fs::read_to_string(&c0).unwrap();
+    assert!(text.contains("stiff_columns = 16"), "{text}");
+    let older: String = text
+        .lines()
+        .filter(|l| !l.starts_with("stiff_columns"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    fs::write(&c0, older).unwrap();
     let status = ok(&swimnet(&["sweep", "status", bo]));
     assert!(
         status.contains("2 pending")

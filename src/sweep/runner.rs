@@ -263,8 +263,14 @@ fn run_case(
     let have = std::fs::read_to_string(dir.join("config.toml")).ok();
     // This process holds the lock now: the folder's own state says where the case stands.
     let (status, message, _) = folder_status(&dir);
+    // A folder written by an older swimnet lacks keys added since; read through today's
+    // config (their defaults filled in), it is the same case.
+    let same = |have: &str| {
+        have == wanted
+            || toml::from_str::<crate::config::Config>(have).is_ok_and(|c| c.to_toml() == wanted)
+    };
     if let Some(have) = &have {
-        if *have != wanted && status != CaseStatus::Pending {
+        if !same(have) && status != CaseStatus::Pending {
             return Outcome::Failed(format!(
                 "{} holds a run of another config than this case's (the sweep file or its base changed?): remove that folder to run the case again",
                 dir.display()
