@@ -167,6 +167,9 @@ pub struct Dopri5State {
     /// The step the error control asked for before the stability cap cut it (0: as `h`).
     #[serde(default)]
     pub h_accurate: f64,
+    /// The step the error control asked for after the last accepted W step (0: none yet).
+    #[serde(default)]
+    pub h_stiff: f64,
 }
 
 pub struct Dopri5 {
@@ -423,10 +426,11 @@ impl Dopri5 {
 
     /// One accepted adaptive step from (t, y), not beyond `t_max`. Updates t and y.
     ///
-    /// With `method = auto` the step is a W-method step when the right-hand side's stiff
-    /// Jacobian at (t, y) has a spectral radius ρ_W with ρ_W·h > 3 for the step h that the
-    /// error control asks for (dopri5 would be held below it by stability), else a dopri5 step.
-    /// The error controller's memory is cleared when the kind of step changes.
+    /// With `method = auto` the step is a W-method step when the right-hand side's estimated
+    /// stiffness ρ has ρ·h > 3 for the step h that the error control asks for (dopri5 would be
+    /// held below it by stability) and the W step is the cheaper per unit time (see the code),
+    /// else a dopri5 step. The error controller's memory is cleared when the kind of step
+    /// changes; a dopri5 step after W steps starts below its stability cap.
     pub fn step(
         &mut self,
         rhs: &mut dyn Rhs,
@@ -438,31 +442,56 @@ impl Dopri5 {
         if self.state.h <= 0.0 {
             self.state.h = self.initial_step(y);
         }
-        let rho_w = match self.options.method {
-            OdeMethod::Dopri5 => 0.0,
-            OdeMethod::Auto => {
-                let h_hint = self.state.h_accurate.max(self.state.h);
-                self.state.evaluations +=
-                    rhs.stiff_jacobian(*t, y, &self.k[0], h_hint, &mut self.jac)?;
-                if self.jac.admissible() {
-                    self.jac.spectral_radius()
-                } else {
-                    0.0
-                }
-            }
-        };
         // The step accuracy asked for, before the stability cap.
         if self.state.h_accurate <= 0.0 {
             self.state.h_accurate = self.state.h;
         }
-        let stiff = rho_w * self.state.h_accurate > STIFF_SWITCH;
-        if stiff != self.state.last_stiff {
-            self.state.err_prev = 0.0;
-            if stiff {
-                self.state.h = self.state.h_accurate;
+        let h_acc = self.state.h_accurate;
+        let (rho_est, columns) = match self.options.method {
+            OdeMethod::Dopri5 => (0.0, 0),
+            OdeMethod::Auto => rhs.stiff_estimate(*t, y, h_acc)?,
+        };
+        // A W step pays when its cost per unit time, (3 stages + f at the end + the
+        // Jacobian's columns) / h_w, is below dopri5's, 6 / h_dp, where h_dp is capped by
+        // stability and h_w is what the last W steps achieved (accuracy at order 3).
+        let stiff = if rho_est * h_acc > STIFF_SWITCH {
+            let cap = self.options.stability_safety.max(0.1) * STABILITY_BOUNDARY / rho_est;
+            let h_dp = h_acc.min(cap);
+            let h_w = if self.state.last_stiff || self.state.h_stiff <= 0.0 {
+                h_acc
             } else {
-                self.state.h = self.state.h.min(self.state.h_accurate);
-                self.state.h_stable = f64::INFINITY;
+                h_acc.min(self.state.h_stiff)
+            };
+            let pays = (4 + columns) as f64 / h_w < 6.0 / h_dp;
+            if !pays && !self.state.last_stiff {
+                // Let the W steps be tried again later: what they achieved may have changed.
+                self.state.h_stiff *= 1.5;
+            }
+            pays
+        } else {
+            false
+        };
+        if stiff {
+            let h_w = if self.state.last_stiff || self.state.h_stiff <= 0.0 {
+                h_acc
+            } else {
+                h_acc.min(self.state.h_stiff)
+            };
+            self.state.evaluations += rhs.stiff_jacobian(*t, y, &self.k[0], h_w, &mut self.jac)?;
+            if !self.state.last_stiff {
+                self.state.err_prev = 0.0;
+                self.state.h = h_w;
+            }
+        } else if self.state.last_stiff {
+            self.state.err_prev = 0.0;
+            self.state.h = self.state.h.min(h_acc);
+            self.state.h_stable = if rho_est > 0.0 {
+                self.options.stability_safety.max(0.1) * STABILITY_BOUNDARY / rho_est
+            } else {
+                f64::INFINITY
+            };
+            if self.options.stability_safety > 0.0 {
+                self.state.h = self.state.h.min(self.state.h_stable);
             }
         }
         let mut inadmissible_tries = 0;
@@ -560,6 +589,9 @@ impl Dopri5 {
                 // poor estimate cannot collapse the step.
                 if h_next > self.state.h_stable {
                     h_next = self.state.h_stable.max(0.2 * h);
+                }
+                if stiff {
+                    self.state.h_stiff = h_next;
                 }
                 self.state.h = h_next;
                 self.state.last_rejected = false;
@@ -725,6 +757,9 @@ mod tests {
         e: f64,
     }
     impl Rhs for ProtheroRobinson {
+        fn stiff_estimate(&mut self, _t: f64, _y: &[f64], _h: f64) -> Result<(f64, usize)> {
+            Ok((self.lambda * (1.0 + self.e), 0))
+        }
         fn eval(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
             dy[0] = -self.lambda * (y[0] - y[1].cos()) - y[1].sin();
             dy[1] = 1.0;

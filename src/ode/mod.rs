@@ -25,6 +25,14 @@ pub trait Rhs {
         Ok(true)
     }
 
+    /// A cheap estimate, at (t, y) for a step h, of the spectral radius of the stiff Jacobian
+    /// that [`Rhs::stiff_jacobian`] would give and of how many right-hand sides it would cost
+    /// (its columns): the integrator decides from it whether a linearly implicit step pays.
+    /// The default: no stiffness.
+    fn stiff_estimate(&mut self, _t: f64, _y: &[f64], _h: f64) -> crate::Result<(f64, usize)> {
+        Ok((0.0, 0))
+    }
+
     /// A sparse approximation of the stiff part of ∂f/∂y at (t, y) for the integrator's
     /// linearly implicit mode ([`rosw`]): any W keeps the method's order, a good one lets it
     /// take steps far beyond dopri5's stability limit. The default (and an empty `jac`) says

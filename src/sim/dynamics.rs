@@ -129,6 +129,40 @@ impl Dynamics {
     }
 }
 
+impl Dynamics {
+    /// The stiff parts at the state `y` for a step h: the rest lengths' Jacobian diagonal
+    /// (into `work.rest_diagonal`) and the pressed nodes worth a column (estimated |λ|·h > 1,
+    /// at most `stiff.max_columns`, the stiffest first) as (estimated |λ|, node, n).
+    fn stiff_parts(&mut self, y: &[f64], h: f64) -> Vec<(f64, usize, DVec3)> {
+        self.forces(y);
+        let state = self.layout.view(y);
+        let w = &mut self.work;
+        self.network
+            .rest_length_jacobian(&w.pos, state.rest_lengths(), &mut w.rest_diagonal);
+        let m = self.stiff.contact_mobility;
+        if m <= 0.0 || self.stiff.max_columns == 0 {
+            return Vec::new();
+        }
+        let x = state.centre();
+        let delta = self.repulsion.decay_length;
+        let mut pressed: Vec<(f64, usize, DVec3)> = Vec::new();
+        for (k, r) in w.repulsion.iter().enumerate() {
+            if self.network.anchored[k] || *r == DVec3::ZERO {
+                continue;
+            }
+            let p = w.pos[k] - x;
+            let n = p / p.length();
+            let lam = m * r.dot(n).max(0.0) / delta;
+            if lam * h > 1.0 {
+                pressed.push((lam, k, n));
+            }
+        }
+        pressed.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        pressed.truncate(self.stiff.max_columns);
+        pressed
+    }
+}
+
 impl Rhs for Dynamics {
     fn eval(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
         if let Some(i) = y.iter().position(|v| !v.is_finite()) {
@@ -189,41 +223,15 @@ impl Rhs for Dynamics {
         jac: &mut StiffJacobian,
     ) -> Result<u64> {
         jac.clear();
-        self.forces(y);
         let layout = self.layout;
-        {
-            let state = layout.view(y);
-            let w = &mut self.work;
-            self.network
-                .rest_length_jacobian(&w.pos, state.rest_lengths(), &mut w.rest_diagonal);
-            let base = layout.rest_offset();
-            jac.diagonal
-                .extend(w.rest_diagonal.iter().map(|&(e, d)| (base + e, d)));
-        }
-        let m = self.stiff.contact_mobility;
-        if m <= 0.0 || self.stiff.max_columns == 0 {
-            return Ok(0);
-        }
-        let x = layout.view(y).centre();
-        let delta = self.repulsion.decay_length;
-        // (estimated |λ|, node, n)
-        let mut pressed: Vec<(f64, usize, DVec3)> = Vec::new();
-        for (k, r) in self.work.repulsion.iter().enumerate() {
-            if self.network.anchored[k] || *r == DVec3::ZERO {
-                continue;
-            }
-            let p = self.work.pos[k] - x;
-            let n = p / p.length();
-            let lam = m * r.dot(n).max(0.0) / delta;
-            if lam * h > 1.0 {
-                pressed.push((lam, k, n));
-            }
-        }
+        let pressed = self.stiff_parts(y, h);
+        let base = layout.rest_offset();
+        jac.diagonal
+            .extend(self.work.rest_diagonal.iter().map(|&(e, d)| (base + e, d)));
         if pressed.is_empty() {
             return Ok(0);
         }
-        pressed.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        pressed.truncate(self.stiff.max_columns);
+        let delta = self.repulsion.decay_length;
         let eps = COLUMN_STEP_DECAYS * delta;
         let c0 = layout.centre_offset();
         let mut perturbed = std::mem::take(&mut self.work.perturbed);
@@ -254,6 +262,18 @@ impl Rhs for Dynamics {
         self.work.perturbed = perturbed;
         self.work.column = column;
         Ok(pressed.len() as u64)
+    }
+
+    fn stiff_estimate(&mut self, _t: f64, y: &[f64], h: f64) -> Result<(f64, usize)> {
+        let pressed = self.stiff_parts(y, h);
+        let rest = self
+            .work
+            .rest_diagonal
+            .iter()
+            .map(|e| e.1.abs())
+            .fold(0.0, f64::max);
+        let contact = pressed.iter().map(|p| p.0).fold(0.0, f64::max);
+        Ok((rest.max(contact), pressed.len()))
     }
 
     /// SPEC §5: a step that ends with a node deeper than the retry depth, and deeper than the
