@@ -282,3 +282,38 @@ fn reused_buffers_do_not_leak_between_calls() {
         assert!(e <= tolerance(p), "{n} × {m}: {e:.3e}");
     }
 }
+
+/// The host↔device counters count what a point-sum call moves: one submission; up, the
+/// targets (4 values each), the sources with their forces (8 each) and the parameters (two
+/// counts, ε² and the scale), each padded to 16 bytes; down, the 4 values per target. The
+/// CPU evaluator reports none.
+#[test]
+fn host_device_traffic_is_counted() {
+    assert!(CpuEvaluator::default().transfers().is_none());
+    for p in [Precision::F32, Precision::F64] {
+        let Some(g) = gpu(p) else { return };
+        let sz = match p {
+            Precision::F32 => 4u64,
+            Precision::F64 => 8,
+        };
+        let pad = |b: u64| b.div_ceil(16) * 16;
+        for (n, m) in [(700usize, 900usize), (5, 3)] {
+            let targets = random_points(n, 7, 3.0);
+            let sources = random_points(m, 8, 3.0);
+            let forces = random_points(m, 9, 50.0);
+            let mut a = vec![DVec3::ZERO; n];
+            let before = g.transfers().unwrap();
+            g.point_velocities(&targets, &sources, &forces, 0.05, 1.0, &mut a);
+            assert!(!g.has_failed());
+            let d = g.transfers().unwrap() - before;
+            let (n, m) = (n as u64, m as u64);
+            assert_eq!(d.submissions, 1, "{p:?} {n} × {m}");
+            assert_eq!(d.bytes_down, 4 * n * sz, "{p:?} {n} × {m}");
+            assert_eq!(
+                d.bytes_up,
+                pad(4 * n * sz) + pad(8 * m * sz) + pad(8 + 2 * sz),
+                "{p:?} {n} × {m}"
+            );
+        }
+    }
+}

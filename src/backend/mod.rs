@@ -140,6 +140,11 @@ pub trait Evaluator: Send + Sync {
         "f64"
     }
 
+    /// Host↔device traffic so far (None: a CPU evaluator, nothing crosses a bus).
+    fn transfers(&self) -> Option<gpu::Transfers> {
+        None
+    }
+
     /// u_i = Σ_j S_ε(x_i − y_j) f_j for point forces f_j at y_j (`out` is overwritten).
     fn point_velocities(
         &self,

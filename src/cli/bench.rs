@@ -81,6 +81,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     sim.dynamics.eval(0.0, &y, &mut dy)?; // warm start of the coupling, as in a run
     let mut times = Vec::new();
     let mut iterations = 0;
+    let before = sim.dynamics.eval.transfers();
     for _ in 0..a.repeat.max(1) {
         let t = Instant::now();
         sim.dynamics.eval(0.0, &y, &mut dy)?;
@@ -88,6 +89,27 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         iterations = sim.dynamics.last.iterations;
     }
     let fast_ms = median(times);
+    // Host↔device traffic per right-hand side (GPU evaluators count it).
+    let transfers = match (before, sim.dynamics.eval.transfers()) {
+        (Some(b), Some(a2)) => {
+            let d = a2 - b;
+            let k = a.repeat.max(1) as f64;
+            Some(serde_json::json!({
+                "bytes_up_per_rhs": d.bytes_up as f64 / k,
+                "bytes_down_per_rhs": d.bytes_down as f64 / k,
+                "submissions_per_rhs": d.submissions as f64 / k,
+            }))
+        }
+        _ => None,
+    };
+    let transfer_line = transfers.as_ref().map(|t| {
+        format!(
+            "  host↔device per right-hand side    {:.3e} bytes up, {:.3e} bytes down, {:.1} submissions",
+            t["bytes_up_per_rhs"].as_f64().unwrap_or(0.0),
+            t["bytes_down_per_rhs"].as_f64().unwrap_or(0.0),
+            t["submissions_per_rhs"].as_f64().unwrap_or(0.0)
+        )
+    });
     let anchor = sim.dynamics.system.anchor_stats;
     let anchor_iterations_per_solve = if anchor.solves > 0 {
         Some(anchor.iterations as f64 / anchor.solves as f64)
@@ -106,6 +128,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             "setup_s": setup_s,
             "rhs_ms_fast": fast_ms,
             "coupling_iterations": iterations,
+            "transfers": transfers,
         });
         if a.json {
             outln!("{v}");
@@ -116,6 +139,9 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             );
             outln!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations{})",
                 anchor_iterations_per_solve.map_or(String::new(), |k| format!(", {k:.1} conjugate-gradient iterations per anchor solve")));
+            if let Some(l) = &transfer_line {
+                outln!("{l}");
+            }
         }
         return Ok(());
     }
@@ -210,6 +236,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "rejected_per_rotation": rejected_per_rotation,
         "projected_run_contact_s": contact.as_ref().map(|c| rotations * c.wall_s),
         "stiffness_per_s": free_stiffness,
+        "transfers": transfers,
         "contact": contact.as_ref().map(|c| serde_json::json!({
             "node": c.node,
             "steps_per_rotation": c.steps,
@@ -234,6 +261,9 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             v["swimmer_nodes"], v["network_nodes"], v["anchors"], setup_s, sim.dynamics.system.inverse_storage_ratio()
         );
         outln!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations)");
+        if let Some(l) = &transfer_line {
+            outln!("{l}");
+        }
         match brute {
             Some((brute_ms, agree)) => {
                 outln!("  one right-hand side, brute force   {brute_ms:10.2} ms");

@@ -105,6 +105,10 @@ impl Evaluator for GpuEvaluator {
         }
     }
 
+    fn transfers(&self) -> Option<super::Transfers> {
+        Some(self.device.transfers())
+    }
+
     fn point_velocities(
         &self,
         targets: &[DVec3],

@@ -162,6 +162,30 @@ pub struct GpuDevice {
     /// Buffers kept for reuse (usage, buffer): a call takes what it needs and gives it back,
     /// so that a run does not create device buffers at every evaluation.
     pool: std::sync::Mutex<Vec<(wgpu::BufferUsages, wgpu::Buffer)>>,
+    /// Host↔device traffic since the device was opened (counted by the code, not measured).
+    bytes_up: std::sync::atomic::AtomicU64,
+    bytes_down: std::sync::atomic::AtomicU64,
+    submissions: std::sync::atomic::AtomicU64,
+}
+
+/// Host↔device traffic of a GPU evaluator: bytes written to the device (buffer uploads,
+/// padding included), bytes read back, command submissions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Transfers {
+    pub bytes_up: u64,
+    pub bytes_down: u64,
+    pub submissions: u64,
+}
+
+impl std::ops::Sub for Transfers {
+    type Output = Transfers;
+    fn sub(self, o: Transfers) -> Transfers {
+        Transfers {
+            bytes_up: self.bytes_up - o.bytes_up,
+            bytes_down: self.bytes_down - o.bytes_down,
+            submissions: self.submissions - o.submissions,
+        }
+    }
 }
 
 /// Buffers, and bytes, kept in the pool at most (beyond that, returned buffers are freed).
@@ -241,6 +265,9 @@ impl GpuDevice {
             limits,
             lost,
             pool: std::sync::Mutex::new(Vec::new()),
+            bytes_up: Default::default(),
+            bytes_down: Default::default(),
+            submissions: Default::default(),
         })
     }
 
@@ -283,7 +310,18 @@ impl GpuDevice {
         let mut padded = bytes.to_vec();
         padded.resize(slot.size as usize, 0);
         self.queue.write_buffer(slot.buffer(), 0, &padded);
+        self.bytes_up
+            .fetch_add(padded.len() as u64, Ordering::Relaxed);
         slot
+    }
+
+    /// The traffic so far.
+    pub fn transfers(&self) -> Transfers {
+        Transfers {
+            bytes_up: self.bytes_up.load(Ordering::Relaxed),
+            bytes_down: self.bytes_down.load(Ordering::Relaxed),
+            submissions: self.submissions.load(Ordering::Relaxed),
+        }
     }
 
     pub fn is_lost(&self) -> bool {
@@ -385,6 +423,7 @@ impl GpuDevice {
         }
         enc.copy_buffer_to_buffer(out.buffer(), 0, staging, 0, read.min(out.size));
         self.queue.submit(Some(enc.finish()));
+        self.submissions.fetch_add(1, Ordering::Relaxed);
         let (tx, rx) = std::sync::mpsc::channel();
         staging.map_async(wgpu::MapMode::Read, .., move |r| {
             let _ = tx.send(r);
@@ -402,6 +441,7 @@ impl GpuDevice {
             .map_err(|e| Error::Gpu(format!("GPU read-back failed: {e:?}")))?
             .to_vec();
         staging.unmap();
+        self.bytes_down.fetch_add(out_size, Ordering::Relaxed);
         if self.is_lost() {
             return Err(Error::Gpu(
                 "the GPU device was lost during the computation".into(),
