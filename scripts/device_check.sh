@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # One script for a machine with a real GPU (the `device` tool): build, run the GPU parity
-# tests, the backend benches and `swimnet bench` on both backends, and write the figures to
-# $OUT (default ./device-figures). Run from the repository root.
+# tests, the backend benches, `swimnet bench` on both backends, and the right-hand side of
+# the three large networks (10⁴, 3.2·10⁴, 10⁵ nodes: time, memory estimate, host↔device
+# bytes and submissions per right-hand side) on the GPU and the CPU; the figures go to $OUT
+# (default ./device-figures). Meant to finish within 8 minutes: each later step is skipped
+# once 7 minutes have passed (see $OUT/skipped.txt). Run from the repository root.
 set -uo pipefail
 OUT="${OUT:-./device-figures}"
 mkdir -p "$OUT"
@@ -13,7 +16,17 @@ cargo build --release --locked --all-targets > "$OUT/build.txt" 2>&1 || { tail -
 ./target/release/swimnet info
 cargo test --release --locked --test gpu_parity -- --nocapture > "$OUT/parity.txt" 2>&1; echo "parity rc=$?" >> "$OUT/parity.txt"
 grep -E "test result|sums|block|cpu |skipped|panicked" "$OUT/parity.txt"
-timeout 240 cargo bench --bench backends -- --warm-up-time 1 --measurement-time 3 > "$OUT/bench_backends.txt" 2>&1
+timeout 150 cargo bench --bench backends -- --warm-up-time 1 --measurement-time 2 > "$OUT/bench_backends.txt" 2>&1
 grep -E "time:|thrpt:|^point|^surface" "$OUT/bench_backends.txt" | head -60
 ./target/release/swimnet bench --backend cpu --json > "$OUT/bench_cpu.json" 2>&1; cat "$OUT/bench_cpu.json"
 ./target/release/swimnet bench --backend gpu --json > "$OUT/bench_gpu.json" 2>&1; cat "$OUT/bench_gpu.json"
+# The large networks, GPU first (what the device is for), each step bounded.
+for backend in gpu cpu; do
+  for cfg in lattice_1e4 large_lattice lattice_1e5; do
+    if [ "$SECONDS" -gt 420 ]; then echo "$backend $cfg: skipped at ${SECONDS} s" >> "$OUT/skipped.txt"; continue; fi
+    timeout 90 ./target/release/swimnet bench "configs/$cfg.toml" --backend "$backend" --rhs-only --repeat 2 --json \
+      > "$OUT/rhs_${cfg}_${backend}.json" 2> "$OUT/rhs_${cfg}_${backend}.err"
+    echo "$backend $cfg rc=$? at ${SECONDS} s"; cat "$OUT/rhs_${cfg}_${backend}.json"
+  done
+done
+cat "$OUT/skipped.txt" 2>/dev/null || true
