@@ -454,14 +454,15 @@ impl Dopri5 {
         // A W step pays when its cost per unit time, (3 stages + f at the end + the
         // Jacobian's columns) / h_w, is below dopri5's, 6 / h_dp, where h_dp is capped by
         // stability and h_w is what the last W steps achieved (accuracy at order 3).
+        // What the W steps are expected to achieve: what the last ones did, or what accuracy asks.
+        let h_w = if self.state.last_stiff || self.state.h_stiff <= 0.0 {
+            h_acc
+        } else {
+            h_acc.min(self.state.h_stiff)
+        };
         let stiff = if rho_est * h_acc > STIFF_SWITCH {
             let cap = self.options.stability_safety.max(0.1) * STABILITY_BOUNDARY / rho_est;
             let h_dp = h_acc.min(cap);
-            let h_w = if self.state.last_stiff || self.state.h_stiff <= 0.0 {
-                h_acc
-            } else {
-                h_acc.min(self.state.h_stiff)
-            };
             let pays = (4 + columns) as f64 / h_w < 6.0 / h_dp;
             if !pays && !self.state.last_stiff {
                 // Let the W steps be tried again later: what they achieved may have changed.
@@ -471,13 +472,12 @@ impl Dopri5 {
         } else {
             false
         };
-        if stiff {
-            let h_w = if self.state.last_stiff || self.state.h_stiff <= 0.0 {
-                h_acc
-            } else {
-                h_acc.min(self.state.h_stiff)
-            };
+        // A W that is not made of decaying, finite modes is not used: dopri5 steps instead.
+        let stiff = stiff && {
             self.state.evaluations += rhs.stiff_jacobian(*t, y, &self.k[0], h_w, &mut self.jac)?;
+            self.jac.admissible()
+        };
+        if stiff {
             if !self.state.last_stiff {
                 self.state.err_prev = 0.0;
                 self.state.h = h_w;

@@ -83,8 +83,21 @@ pub struct StiffJacobian {
     pub diagonal: Vec<(usize, f64)>,
     /// (u, v): the term u vᵀ, u of the state's length, v as (component, coefficient).
     pub low_rank: Vec<(Vec<f64>, SparseVector)>,
-    /// Scratch of [`StiffJacobian::solve`]: (I − sD)⁻¹ u_k.
-    scratch: Vec<Vec<f64>>,
+    /// What [`StiffJacobian::solve`] prepares once per s (all stages of a step share it):
+    /// 1 − s·d of the diagonal entries, ũ_k = (I − sD)⁻¹ u_k, M = I − s[v_jᵀũ_k] (row-major).
+    /// Set up after the entries are filled (`clear` drops it).
+    prepared: Option<Prepared>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Prepared {
+    s: f64,
+    dens: Vec<f64>,
+    u_tilde: Vec<Vec<f64>>,
+    m: Vec<f64>,
+    /// Scratch of the P × P solve.
+    m_work: Vec<f64>,
+    w: Vec<f64>,
 }
 
 /// vᵀ x for a sparse v.
@@ -96,27 +109,7 @@ impl StiffJacobian {
     pub fn clear(&mut self) {
         self.diagonal.clear();
         self.low_rank.clear();
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.diagonal.is_empty() && self.low_rank.is_empty()
-    }
-
-    /// A bound on the spectral radius of W: the largest |diagonal entry| and the largest
-    /// absolute row sum of the small matrix vᵀu (whose eigenvalues are those of Σ u vᵀ).
-    pub fn spectral_radius(&self) -> f64 {
-        let d = self.diagonal.iter().map(|e| e.1.abs()).fold(0.0, f64::max);
-        let r = self
-            .low_rank
-            .iter()
-            .map(|(_, v)| {
-                self.low_rank
-                    .iter()
-                    .map(|(u, _)| sparse_dot(v, u).abs())
-                    .sum::<f64>()
-            })
-            .fold(0.0, f64::max);
-        d.max(r)
+        self.prepared = None;
     }
 
     /// out += c · W v.
@@ -136,56 +129,66 @@ impl StiffJacobian {
 
     /// x ← (I − sW)⁻¹ x, in place (Woodbury on the low-rank part: with A = I − sD,
     /// x̃ = A⁻¹x, ũ_k = A⁻¹u_k, M = I − s[v_jᵀũ_k], x = x̃ + s Σ_k ũ_k (M⁻¹ Vᵀx̃)_k).
-    /// Returns false, x unchanged, when the stage matrix is singular.
+    /// Returns false when the stage matrix is singular (x is then of no use). A, ũ and M are
+    /// made once for a given s and reused by the following calls with the same s.
     pub fn solve(&mut self, s: f64, x: &mut [f64]) -> bool {
-        let mut dens = Vec::with_capacity(self.diagonal.len());
-        for &(_, d) in &self.diagonal {
-            let den = 1.0 - s * d;
-            if den == 0.0 || !den.is_finite() {
-                return false;
-            }
-            dens.push(den);
+        if self.prepared.as_ref().is_none_or(|p| p.s != s) && !self.prepare(s) {
+            return false;
         }
+        let pr = self.prepared.as_mut().expect("prepared just above");
         let p = self.low_rank.len();
-        if p > 0 {
-            self.scratch.resize_with(p, Vec::new);
-            for (k, (u, _)) in self.low_rank.iter().enumerate() {
-                let ut = &mut self.scratch[k];
-                ut.clear();
-                ut.extend_from_slice(u);
-                for (&(i, _), den) in self.diagonal.iter().zip(&dens) {
-                    ut[i] /= den;
-                }
-            }
-        }
-        for (&(i, _), den) in self.diagonal.iter().zip(&dens) {
+        for (&(i, _), den) in self.diagonal.iter().zip(&pr.dens) {
             x[i] /= den;
         }
         if p == 0 {
             return true;
         }
         // M w = Vᵀ x̃.
-        let mut m = vec![0.0; p * p];
-        let mut w: Vec<f64> = self
-            .low_rank
-            .iter()
-            .map(|(_, v)| sparse_dot(v, x))
-            .collect();
-        for j in 0..p {
-            for k in 0..p {
-                let vu = sparse_dot(&self.low_rank[j].1, &self.scratch[k]);
-                m[j * p + k] = f64::from(u8::from(j == k)) - s * vu;
-            }
-        }
-        if !solve_small(&mut m, &mut w, p) {
+        pr.w.clear();
+        pr.w.extend(self.low_rank.iter().map(|(_, v)| sparse_dot(v, x)));
+        pr.m_work.clear();
+        pr.m_work.extend_from_slice(&pr.m);
+        if !solve_small(&mut pr.m_work, &mut pr.w, p) {
             return false;
         }
-        for (k, ut) in self.scratch.iter().take(p).enumerate() {
-            let c = s * w[k];
+        for (k, ut) in pr.u_tilde.iter().enumerate() {
+            let c = s * pr.w[k];
             for (xi, ui) in x.iter_mut().zip(ut) {
                 *xi += c * ui;
             }
         }
+        true
+    }
+
+    /// Makes A = I − sD, ũ_k and M for `s`; false when A is singular.
+    fn prepare(&mut self, s: f64) -> bool {
+        let mut pr = self.prepared.take().unwrap_or_default();
+        pr.s = s;
+        pr.dens.clear();
+        for &(_, d) in &self.diagonal {
+            let den = 1.0 - s * d;
+            if den == 0.0 || !den.is_finite() {
+                return false;
+            }
+            pr.dens.push(den);
+        }
+        let p = self.low_rank.len();
+        pr.u_tilde.resize_with(p, Vec::new);
+        for ((u, _), ut) in self.low_rank.iter().zip(&mut pr.u_tilde) {
+            ut.clear();
+            ut.extend_from_slice(u);
+            for (&(i, _), den) in self.diagonal.iter().zip(&pr.dens) {
+                ut[i] /= den;
+            }
+        }
+        pr.m.clear();
+        for j in 0..p {
+            for k in 0..p {
+                let vu = sparse_dot(&self.low_rank[j].1, &pr.u_tilde[k]);
+                pr.m.push(f64::from(u8::from(j == k)) - s * vu);
+            }
+        }
+        self.prepared = Some(pr);
         true
     }
 
@@ -311,15 +314,27 @@ mod tests {
             ..Default::default()
         };
         assert!(w.admissible());
-        assert!(w.spectral_radius() >= 3.0);
         let x0 = [0.3, -1.0, 2.0, 0.5, 4.0, 9.0];
         let s = 0.37;
         // b = (I − sW) x0, then solve must give back x0.
         let mut b = x0;
         w.mul_add(-s, &x0, &mut b);
+        let rhs = b;
         assert!(w.solve(s, &mut b));
         for (a, e) in b.iter().zip(&x0) {
             assert!((a - e).abs() < 1e-13, "{b:?}");
+        }
+        // A second solve with the same s (the prepared A, ũ, M reused) gives the same x, and
+        // one with another s after it prepares afresh: solving (I − s'W)x0 again gives x0.
+        let mut again = rhs;
+        assert!(w.solve(s, &mut again));
+        assert_eq!(again, b);
+        let s2 = 0.11;
+        let mut b2 = x0;
+        w.mul_add(-s2, &x0, &mut b2);
+        assert!(w.solve(s2, &mut b2));
+        for (a, e) in b2.iter().zip(&x0) {
+            assert!((a - e).abs() < 1e-13, "{b2:?}");
         }
         // The same with the diagonal only: component 5 has no entry and is untouched.
         let mut d = StiffJacobian {
