@@ -13,10 +13,12 @@ struct Params {
 @group(0) @binding(0) var<uniform> params: Params;
 // 4 reals per target: x, y, z, unused
 @group(0) @binding(1) var<storage, read> targets: array<real>;
-// 8 reals per source: y (x, y, z, unused), f (x, y, z, unused)
+// 4 reals per source: y (x, y, z, unused)
 @group(0) @binding(2) var<storage, read> sources: array<real>;
+// 4 reals per source: f (x, y, z, unused)
+@group(0) @binding(3) var<storage, read> forces: array<real>;
 // 4 reals per target
-@group(0) @binding(3) var<storage, read_write> velocities: array<real>;
+@group(0) @binding(4) var<storage, read_write> velocities: array<real>;
 
 const WG: u32 = 64u;
 var<workgroup> tile_pos: array<vec3<real>, 64>;
@@ -35,8 +37,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
     for (var base = 0u; base < params.n_sources; base += WG) {
         let j = base + lid.x;
         if j < params.n_sources {
-            tile_pos[lid.x] = vec3<real>(sources[8u * j], sources[8u * j + 1u], sources[8u * j + 2u]);
-            tile_force[lid.x] = vec3<real>(sources[8u * j + 4u], sources[8u * j + 5u], sources[8u * j + 6u]);
+            tile_pos[lid.x] = vec3<real>(sources[4u * j], sources[4u * j + 1u], sources[4u * j + 2u]);
+            tile_force[lid.x] = vec3<real>(forces[4u * j], forces[4u * j + 1u], forces[4u * j + 2u]);
         } else {
             tile_pos[lid.x] = vec3<real>(0.0, 0.0, 0.0);
             tile_force[lid.x] = vec3<real>(0.0, 0.0, 0.0);

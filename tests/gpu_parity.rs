@@ -284,9 +284,10 @@ fn reused_buffers_do_not_leak_between_calls() {
 }
 
 /// The host↔device counters count what a point-sum call moves: one submission; up, the
-/// targets (4 values each), the sources with their forces (8 each) and the parameters (two
-/// counts, ε² and the scale), each padded to 16 bytes; down, the 4 values per target. The
-/// CPU evaluator reports none.
+/// targets and the source positions (4 values each, kept on the device while they repeat),
+/// the forces (4 values each) and the parameters (two counts, ε² and the scale), each padded
+/// to 16 bytes; down, the 4 values per target. A second call at the same positions uploads
+/// only the forces and the parameters. The CPU evaluator reports none.
 #[test]
 fn host_device_traffic_is_counted() {
     assert!(CpuEvaluator::default().transfers().is_none());
@@ -300,20 +301,64 @@ fn host_device_traffic_is_counted() {
         for (n, m) in [(700usize, 900usize), (5, 3)] {
             let targets = random_points(n, 7, 3.0);
             let sources = random_points(m, 8, 3.0);
-            let forces = random_points(m, 9, 50.0);
             let mut a = vec![DVec3::ZERO; n];
-            let before = g.transfers().unwrap();
-            g.point_velocities(&targets, &sources, &forces, 0.05, 1.0, &mut a);
-            assert!(!g.has_failed());
-            let d = g.transfers().unwrap() - before;
-            let (n, m) = (n as u64, m as u64);
-            assert_eq!(d.submissions, 1, "{p:?} {n} × {m}");
-            assert_eq!(d.bytes_down, 4 * n * sz, "{p:?} {n} × {m}");
-            assert_eq!(
-                d.bytes_up,
-                pad(4 * n * sz) + pad(8 * m * sz) + pad(8 + 2 * sz),
-                "{p:?} {n} × {m}"
-            );
+            let (n64, m64) = (n as u64, m as u64);
+            for (call, seed) in [(0, 9), (1, 10)] {
+                let forces = random_points(m, seed, 50.0);
+                let before = g.transfers().unwrap();
+                g.point_velocities(&targets, &sources, &forces, 0.05, 1.0, &mut a);
+                assert!(!g.has_failed());
+                let d = g.transfers().unwrap() - before;
+                assert_eq!(d.submissions, 1, "{p:?} {n} × {m}");
+                assert_eq!(d.bytes_down, 4 * n64 * sz, "{p:?} {n} × {m}");
+                let positions = if call == 0 {
+                    pad(4 * n64 * sz) + pad(4 * m64 * sz)
+                } else {
+                    0
+                };
+                assert_eq!(
+                    d.bytes_up,
+                    positions + pad(4 * m64 * sz) + pad(8 + 2 * sz),
+                    "{p:?} {n} × {m}, call {call}"
+                );
+            }
         }
     }
+}
+
+/// Positions kept on the device are used again only for exactly the same bytes: a source
+/// moved by one ulp is uploaded anew, and positions asked for again after more distinct
+/// arrays than the device keeps still give the CPU's sums.
+#[test]
+fn kept_positions_are_reused_only_when_equal() {
+    let p = Precision::F64;
+    let Some(g) = gpu(p) else { return };
+    let cpu = CpuEvaluator::default();
+    let (n, m) = (130, 170);
+    let targets = random_points(n, 1, 3.0);
+    let sources = random_points(m, 2, 3.0);
+    let forces = random_points(m, 3, 50.0);
+    let check = |t: &[DVec3], s: &[DVec3], what: &str| {
+        let mut a = vec![DVec3::ZERO; t.len()];
+        let mut b = vec![DVec3::ZERO; t.len()];
+        g.point_velocities(t, s, &forces, 0.05, 1.0, &mut a);
+        cpu.point_velocities(t, s, &forces, 0.05, 1.0, &mut b);
+        assert!(!g.has_failed());
+        let e = worst(&a, &b);
+        assert!(e <= tolerance(p), "{what}: {e:.3e}");
+    };
+    check(&targets, &sources, "first");
+    let mut moved = sources.clone();
+    moved[m / 2].y = f64::from_bits(moved[m / 2].y.to_bits() + 1);
+    let before = g.transfers().unwrap();
+    check(&targets, &moved, "one source moved by one ulp");
+    let d = g.transfers().unwrap() - before;
+    let pad = |b: u64| b.div_ceil(16) * 16;
+    assert_eq!(d.bytes_up, 2 * pad(4 * m as u64 * 8) + pad(8 + 16));
+    for k in 0..12 {
+        let t = random_points(n, 100 + k, 3.0);
+        check(&t, &sources, "another target set");
+    }
+    check(&targets, &sources, "the first again");
+    check(&targets, &moved, "the moved one again");
 }

@@ -30,6 +30,10 @@ pub struct Args {
 /// take minutes and gigabytes).
 const BRUTE_FORCE_MAX_ORDER: f64 = 12_000.0;
 
+/// How far in time the state moves between the timed right-hand sides (s): about a
+/// hundredth of a step of a run.
+const BENCH_DT: f64 = 1e-6;
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -77,14 +81,23 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     let y_start = sim.y.clone();
     let n = sim.y.len();
     let mut dy = vec![0.0; n];
-    let y = sim.y.clone();
-    sim.dynamics.eval(0.0, &y, &mut dy)?; // warm start of the coupling, as in a run
+    let y0 = sim.y.clone();
+    sim.dynamics.eval(0.0, &y0, &mut dy)?; // warm start of the coupling, as in a run
+                                           // Each timed right-hand side at a new state, as in a run (the state moved along its
+                                           // velocity by BENCH_DT per evaluation), so that nothing of the previous evaluation's
+                                           // positions is reused that a run could not reuse.
+    let dy0 = dy.clone();
+    let mut y = y0.clone();
     let mut times = Vec::new();
     let mut iterations = 0;
     let before = sim.dynamics.eval.transfers();
-    for _ in 0..a.repeat.max(1) {
+    for k in 0..a.repeat.max(1) {
+        let dt = (k + 1) as f64 * BENCH_DT;
+        for ((yi, y0i), d) in y.iter_mut().zip(&y0).zip(&dy0) {
+            *yi = y0i + dt * d;
+        }
         let t = Instant::now();
-        sim.dynamics.eval(0.0, &y, &mut dy)?;
+        sim.dynamics.eval(dt, &y, &mut dy)?;
         times.push(t.elapsed().as_secs_f64() * 1e3);
         iterations = sim.dynamics.last.iterations;
     }

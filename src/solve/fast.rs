@@ -90,6 +90,10 @@ pub(super) struct Scratch {
     traction: Vec<DVec3>,
     free: Vec<usize>,
     free_pos: Vec<DVec3>,
+    /// The targets of the known forces' sums (swimmer nodes, anchors, and the free nodes
+    /// when the anchors' flow does not reach them), in one call, and their velocities.
+    known_targets: Vec<DVec3>,
+    known_u: Vec<DVec3>,
     fa_old: Vec<DVec3>,
     dfa: Vec<DVec3>,
 }
@@ -195,34 +199,56 @@ impl CoupledSystem {
             .extend(self.anchors.iter().map(|&a| sc.pos_sw[a]));
         sc.fa_sw.clear();
         sc.fa_sw.extend(anchor_force.iter().map(|&f| rt * f));
+        // The free nodes: the anchors are at rest by construction.
+        let n = inst.positions.len();
+        if sc.free.len() + self.anchors.len() != n {
+            let mut anchored = vec![false; n];
+            for &a in &self.anchors {
+                anchored[a] = true;
+            }
+            sc.free.clear();
+            sc.free.extend((0..n).filter(|&k| !anchored[k]));
+        }
+        sc.free_pos.clear();
+        sc.free_pos.extend(sc.free.iter().map(|&k| sc.pos_sw[k]));
     }
 
     /// The velocities of the known node forces g + f_R at the swimmer's nodes and at the
-    /// anchors.
+    /// anchors — and at the free nodes too when f_A's flow does not reach them, since their
+    /// point sum is then known already — in one call (each target's sum is the same as in a
+    /// call of its own; on a GPU the node positions and forces cross the bus once).
     fn known_velocities(&self, sc: &mut Scratch, eval: &dyn Evaluator) {
         let (mu, eps_n) = (self.model.viscosity, self.node_epsilon);
         let ns = self.model.nodes().len();
-        sc.u0_swimmer.resize(ns, DVec3::ZERO);
+        let na = self.anchors.len();
+        sc.known_targets.clear();
+        sc.known_targets
+            .extend_from_slice(&self.model.surface.mesh.nodes);
+        sc.known_targets.extend_from_slice(&sc.anchors_sw);
+        let fused = !self.anchor_flow.reaches_free_nodes();
+        if fused {
+            sc.known_targets.extend_from_slice(&sc.free_pos);
+        }
+        sc.known_u.resize(sc.known_targets.len(), DVec3::ZERO);
         eval.point_velocities(
-            &self.model.surface.mesh.nodes,
+            &sc.known_targets,
             &sc.pos_sw,
             &sc.force_sw,
             eps_n,
             mu,
-            &mut sc.u0_swimmer,
+            &mut sc.known_u,
         );
-        sc.u0_anchor.resize(self.anchors.len(), DVec3::ZERO);
-        eval.point_velocities(
-            &sc.anchors_sw,
-            &sc.pos_sw,
-            &sc.force_sw,
-            eps_n,
-            mu,
-            &mut sc.u0_anchor,
-        );
+        sc.u0_swimmer.clear();
+        sc.u0_swimmer.extend_from_slice(&sc.known_u[..ns]);
+        sc.u0_anchor.clear();
+        sc.u0_anchor.extend_from_slice(&sc.known_u[ns..ns + na]);
+        if fused {
+            sc.point_u.clear();
+            sc.point_u.extend_from_slice(&sc.known_u[ns + na..]);
+        }
         sc.u_bg.resize(ns, DVec3::ZERO);
         sc.u_a.resize(ns, DVec3::ZERO);
-        sc.v_anchor.resize(self.anchors.len(), DVec3::ZERO);
+        sc.v_anchor.resize(na, DVec3::ZERO);
     }
 
     /// f_A that holds the anchors at rest against the previous instant's tractions, at the new
@@ -390,24 +416,7 @@ impl CoupledSystem {
         out: &mut CoupledSolution,
     ) {
         let n = inst.positions.len();
-        let na = self.anchors.len();
         let (mu, eps_n) = (self.model.viscosity, self.node_epsilon);
-        if self.anchor_flow.reaches_free_nodes() {
-            for (k, &a) in self.anchors.iter().enumerate() {
-                sc.force_sw[a] += sc.fa_sw[k];
-            }
-        }
-        // Only the free nodes: the anchors are at rest by construction.
-        if sc.free.len() + na != n {
-            let mut anchored = vec![false; n];
-            for &a in &self.anchors {
-                anchored[a] = true;
-            }
-            sc.free.clear();
-            sc.free.extend((0..n).filter(|&k| !anchored[k]));
-        }
-        sc.free_pos.clear();
-        sc.free_pos.extend(sc.free.iter().map(|&k| sc.pos_sw[k]));
         let nf = sc.free.len();
         sc.surface_u.resize(nf, DVec3::ZERO);
         eval.surface_velocities(
@@ -418,15 +427,21 @@ impl CoupledSystem {
             mu,
             &mut sc.surface_u,
         );
-        sc.point_u.resize(nf, DVec3::ZERO);
-        eval.point_velocities(
-            &sc.free_pos,
-            &sc.pos_sw,
-            &sc.force_sw,
-            eps_n,
-            mu,
-            &mut sc.point_u,
-        );
+        // Without f_A in their flow the free nodes' point sums came with the known ones.
+        if self.anchor_flow.reaches_free_nodes() {
+            for (k, &a) in self.anchors.iter().enumerate() {
+                sc.force_sw[a] += sc.fa_sw[k];
+            }
+            sc.point_u.resize(nf, DVec3::ZERO);
+            eval.point_velocities(
+                &sc.free_pos,
+                &sc.pos_sw,
+                &sc.force_sw,
+                eps_n,
+                mu,
+                &mut sc.point_u,
+            );
+        }
         out.node_velocity.clear();
         out.node_velocity.resize(n, DVec3::ZERO);
         for ((&k, s), p) in sc.free.iter().zip(&sc.surface_u).zip(&sc.point_u) {

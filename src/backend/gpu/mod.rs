@@ -162,6 +162,9 @@ pub struct GpuDevice {
     /// Buffers kept for reuse (usage, buffer): a call takes what it needs and gives it back,
     /// so that a run does not create device buffers at every evaluation.
     pool: std::sync::Mutex<Vec<(wgpu::BufferUsages, wgpu::Buffer)>>,
+    /// Uploads kept on the device by their content (see [`GpuDevice::resident`]), with the
+    /// clock of their last use.
+    resident: std::sync::Mutex<(u64, Vec<Resident>)>,
     /// Host↔device traffic since the device was opened (counted by the code, not measured).
     bytes_up: std::sync::atomic::AtomicU64,
     bytes_down: std::sync::atomic::AtomicU64,
@@ -191,6 +194,42 @@ impl std::ops::Sub for Transfers {
 /// Buffers, and bytes, kept in the pool at most (beyond that, returned buffers are freed).
 const POOL_BUFFERS: usize = 32;
 const POOL_BYTES: u64 = 512 << 20;
+
+/// Resident uploads kept at most, and their bytes (the least recently used go first).
+const RESIDENT_ENTRIES: usize = 8;
+const RESIDENT_BYTES: u64 = 1 << 30;
+
+/// An upload kept on the device: its bytes (padded), a host copy to recognise them by, and
+/// the clock of its last use.
+struct Resident {
+    bytes: Vec<u8>,
+    buffer: wgpu::Buffer,
+    used: u64,
+}
+
+/// Something a kernel binds: a buffer and the size of it in use.
+pub trait Bindable {
+    fn binding(&self) -> (&wgpu::Buffer, u64);
+}
+
+impl Bindable for Slot<'_> {
+    fn binding(&self) -> (&wgpu::Buffer, u64) {
+        (self.buffer(), self.size)
+    }
+}
+
+/// A read-only storage buffer whose contents were uploaded once and are kept on the device
+/// while the same bytes keep being asked for ([`GpuDevice::resident`]).
+pub struct Kept {
+    buffer: wgpu::Buffer,
+    pub size: u64,
+}
+
+impl Bindable for Kept {
+    fn binding(&self) -> (&wgpu::Buffer, u64) {
+        (&self.buffer, self.size)
+    }
+}
 
 /// A buffer taken from the device's pool, with the size in use (bound exactly); it goes back
 /// to the pool when dropped.
@@ -265,6 +304,7 @@ impl GpuDevice {
             limits,
             lost,
             pool: std::sync::Mutex::new(Vec::new()),
+            resident: std::sync::Mutex::new((0, Vec::new())),
             bytes_up: Default::default(),
             bytes_down: Default::default(),
             submissions: Default::default(),
@@ -313,6 +353,53 @@ impl GpuDevice {
         self.bytes_up
             .fetch_add(padded.len() as u64, Ordering::Relaxed);
         slot
+    }
+
+    /// A read-only storage buffer holding `bytes` (padded with zeros to a multiple of 16),
+    /// uploaded only if these exact bytes are not already on the device from an earlier
+    /// call: positions that several sums of one evaluation share (the nodes, the anchors,
+    /// the swimmer's nodes and its far-rule points) cross the bus once. Recognised by
+    /// comparing the bytes with a host copy, so it is exact; a new buffer per upload (never
+    /// one that a handle taken earlier may still bind), the least recently used dropped
+    /// beyond [`RESIDENT_ENTRIES`] or [`RESIDENT_BYTES`].
+    pub fn resident(&self, bytes: &[u8]) -> Kept {
+        let size = (bytes.len() as u64).max(16).div_ceil(16) * 16;
+        let mut padded = bytes.to_vec();
+        padded.resize(size as usize, 0);
+        let mut guard = self.resident.lock().unwrap_or_else(|e| e.into_inner());
+        let (clock, kept) = &mut *guard;
+        *clock += 1;
+        if let Some(r) = kept.iter_mut().find(|r| r.bytes == padded) {
+            r.used = *clock;
+            return Kept {
+                buffer: r.buffer.clone(),
+                size,
+            };
+        }
+        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("swimnet resident"),
+            size,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        self.queue.write_buffer(&buffer, 0, &padded);
+        self.bytes_up.fetch_add(size, Ordering::Relaxed);
+        kept.push(Resident {
+            bytes: padded,
+            buffer: buffer.clone(),
+            used: *clock,
+        });
+        loop {
+            let held: u64 = kept.iter().map(|r| r.bytes.len() as u64).sum();
+            if kept.len() <= 1 || (kept.len() <= RESIDENT_ENTRIES && held <= RESIDENT_BYTES) {
+                break;
+            }
+            let oldest = (0..kept.len())
+                .min_by_key(|&k| kept[k].used)
+                .expect("not empty");
+            kept.swap_remove(oldest);
+        }
+        Kept { buffer, size }
     }
 
     /// The traffic so far.
@@ -379,7 +466,7 @@ impl GpuDevice {
     pub fn run(
         &self,
         pipeline: &wgpu::ComputePipeline,
-        buffers: &[&Slot],
+        buffers: &[&dyn Bindable],
         workgroups: (u32, u32),
         out: &Slot,
         out_size: u64,
@@ -391,13 +478,16 @@ impl GpuDevice {
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
             .enumerate()
-            .map(|(k, b)| wgpu::BindGroupEntry {
-                binding: k as u32,
-                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                    buffer: b.buffer(),
-                    offset: 0,
-                    size: std::num::NonZeroU64::new(b.size),
-                }),
+            .map(|(k, b)| {
+                let (buffer, size) = b.binding();
+                wgpu::BindGroupEntry {
+                    binding: k as u32,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer,
+                        offset: 0,
+                        size: std::num::NonZeroU64::new(size),
+                    }),
+                }
             })
             .collect();
         let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {

@@ -1,5 +1,6 @@
 //! Wrapper of shaders/point_sums.wgsl: u_i = (1/8πμ) Σ_j S_ε(x_i − y_j) f_j, chunked over
-//! targets and sources to respect the device's buffer and dispatch limits.
+//! targets and sources to respect the device's buffer and dispatch limits. Target and source
+//! positions are uploaded as resident buffers (once while they repeat), forces each call.
 
 use glam::DVec3;
 
@@ -40,28 +41,24 @@ impl PointSums {
         }
         let p = dev.precision;
         let max = dev.max_binding() as usize;
-        let src_chunk = (max / (8 * p.size())).max(WG);
+        let src_chunk = (max / (4 * p.size())).max(WG);
         let tgt_chunk = (max / (4 * p.size()))
             .min(dev.limits.max_compute_workgroups_per_dimension as usize * WG)
             .max(WG);
+        let packed = |v: &[DVec3]| -> Vec<u8> {
+            let flat: Vec<f64> = v.iter().flat_map(|x| [x.x, x.y, x.z, 0.0]).collect();
+            p.bytes(&flat)
+        };
         for t0 in (0..targets.len()).step_by(tgt_chunk) {
             let t1 = (t0 + tgt_chunk).min(targets.len());
-            let tv: Vec<f64> = targets[t0..t1]
-                .iter()
-                .flat_map(|x| [x.x, x.y, x.z, 0.0])
-                .collect();
-            let tbuf = dev.storage(&p.bytes(&tv));
+            // Positions stay on the device while later calls ask for the same ones.
+            let tbuf = dev.resident(&packed(&targets[t0..t1]));
             let out_size = (4 * (t1 - t0) * p.size()) as u64;
             let obuf = dev.output(out_size);
             for s0 in (0..sources.len()).step_by(src_chunk) {
                 let s1 = (s0 + src_chunk).min(sources.len());
-                let sv: Vec<f64> = (s0..s1)
-                    .flat_map(|j| {
-                        let (y, f) = (sources[j], forces[j]);
-                        [y.x, y.y, y.z, 0.0, f.x, f.y, f.z, 0.0]
-                    })
-                    .collect();
-                let sbuf = dev.storage(&p.bytes(&sv));
+                let ybuf = dev.resident(&packed(&sources[s0..s1]));
+                let fbuf = dev.storage(&packed(&forces[s0..s1]));
                 let ubuf = dev.uniform(&params(
                     p,
                     (t1 - t0) as u32,
@@ -72,7 +69,7 @@ impl PointSums {
                 let groups = (t1 - t0).div_ceil(WG) as u32;
                 let bytes = dev.run(
                     &self.pipeline,
-                    &[&ubuf, &tbuf, &sbuf, &obuf],
+                    &[&ubuf, &tbuf, &ybuf, &fbuf, &obuf],
                     (groups, 1),
                     &obuf,
                     out_size,
