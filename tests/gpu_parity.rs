@@ -10,6 +10,7 @@ use swimnet::backend::cpu::CpuEvaluator;
 use swimnet::backend::gpu::{choose, Choice, GpuDevice, GpuEvaluator, Precision};
 use swimnet::backend::{Evaluator, Targets};
 use swimnet::config::{Config, LoadedConfig};
+use swimnet::ode::Rhs;
 use swimnet::rng::SplitMix64;
 
 fn lavapipe_installed() -> bool {
@@ -361,4 +362,154 @@ fn kept_positions_are_reused_only_when_equal() {
     }
     check(&targets, &sources, "the first again");
     check(&targets, &moved, "the moved one again");
+}
+
+/// A simulation of a small lattice with the coarse swimmer a spacing and a half inside it, on
+/// `backend` in `precision`, and the state there.
+fn inside_lattice(
+    backend: &str,
+    precision: &str,
+    anchor_flow: &str,
+    anchor_solver: &str,
+) -> (swimnet::sim::Simulation, Vec<f64>) {
+    let text = format!(
+        r#"
+[mesh]
+body_vertices = 30
+flagellum_around = 4
+flagellum_along = 16
+[network]
+nodes = [3, 6, 6]
+stiffness = 25.0
+anchor_flow = "{anchor_flow}"
+[run]
+backend = "{backend}"
+precision = "{precision}"
+[run.coupling]
+anchor_solver = "{anchor_solver}"
+"#
+    );
+    let config: Config = toml::from_str(&text).unwrap();
+    let cfg = LoadedConfig {
+        config,
+        ..LoadedConfig::builtin()
+    };
+    let sim = swimnet::sim::Simulation::new(cfg.clone(), None).unwrap();
+    let (lo, _) = sim.network_box.unwrap();
+    let s = cfg
+        .config
+        .network
+        .spacing_or_default(cfg.config.swimmer.body_radius);
+    let mut y = sim.y.clone();
+    let mut c = sim.dynamics.layout.view(&y).centre();
+    c.x = lo.x + 1.5 * s;
+    sim.dynamics.layout.view_mut(&mut y).set_centre(c);
+    (sim, y)
+}
+
+/// The coupled right-hand side on the GPU against the CPU's f64 path, inside a lattice (the
+/// sums at the swimmer, the anchors and every node; the swimmer operator assembled on the
+/// device too): f64 to 1e-12 relative on every node velocity and on U, Ω_B, Ω_F; f32 to
+/// the accuracy docs/results.md states (1e-5 of the largest node velocity, 1e-5 relative on
+/// U, Ω_B, Ω_F; measured 2.5e-6 and 3e-7). And what one evaluation at a new state moves across the bus: the network's
+/// positions and forces once (not once per coupling sweep), swimmer-sized vectors per sweep,
+/// and 2 s + 3 submissions for s sweeps (plus one per conjugate-gradient iteration and solve, and
+/// one where f_A's flow reaches the free nodes).
+#[test]
+fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
+    let Some(probe) = gpu(Precision::F32) else {
+        return;
+    };
+    let f64_offered = probe.device.adapter.shader_f64;
+    drop(probe);
+    for (flow, solver) in [("all", "dense"), ("anchors_and_swimmer", "iterative")] {
+        let (mut cpu, y) = inside_lattice("cpu", "auto", flow, solver);
+        let mut dy = vec![0.0; y.len()];
+        cpu.dynamics.eval(0.0, &y, &mut dy).unwrap();
+        let reference = cpu.dynamics.last.clone();
+        let vmax = reference
+            .node_velocity
+            .iter()
+            .map(|v| v.length())
+            .fold(0.0, f64::max);
+        assert!(vmax > 0.0);
+        let precisions: &[&str] = if f64_offered {
+            &["f64", "f32"]
+        } else {
+            &["f32"]
+        };
+        for &p in precisions {
+            let (mut g, _) = inside_lattice("gpu", p, flow, solver);
+            assert!(g.dynamics.eval.name().starts_with("gpu"));
+            let mut dg = vec![0.0; y.len()];
+            g.dynamics.eval(0.0, &y, &mut dg).unwrap();
+            let got = g.dynamics.last.clone();
+            let node = got
+                .node_velocity
+                .iter()
+                .zip(&reference.node_velocity)
+                .map(|(a, b)| (*a - *b).length())
+                .fold(0.0, f64::max)
+                / vmax;
+            let rel = |a: DVec3, b: DVec3| (a - b).length() / b.length();
+            let (du, dob, dof) = (
+                rel(got.velocity, reference.velocity),
+                rel(got.body_rate, reference.body_rate),
+                (got.motor_rate - reference.motor_rate).abs() / reference.motor_rate.abs(),
+            );
+            eprintln!(
+                "{flow}, {solver}, {p}: node velocities {node:.2e}, U {du:.2e}, Ω_B {dob:.2e}, Ω_F {dof:.2e}"
+            );
+            let tol = if p == "f64" { 1e-12 } else { 1e-5 };
+            for (what, e) in [("node", node), ("U", du), ("Ω_B", dob), ("Ω_F", dof)] {
+                assert!(
+                    e <= tol,
+                    "{flow}, {solver}, {p}: {what} {e:.3e} > {tol:.0e}"
+                );
+            }
+
+            // One more evaluation at a moved state: what crosses the bus.
+            let moved: Vec<f64> = y.iter().zip(&dg).map(|(a, d)| a + 1e-6 * d).collect();
+            let t0 = g.dynamics.eval.transfers().unwrap();
+            let cg0 = g.dynamics.system.anchor_stats;
+            g.dynamics.eval(1e-6, &moved, &mut dg).unwrap();
+            let d = g.dynamics.eval.transfers().unwrap() - t0;
+            let stats = g.dynamics.system.anchor_stats;
+            // Each conjugate-gradient solve applies A_AA once for its starting residual.
+            let cg = stats.iterations - cg0.iterations + stats.solves - cg0.solves;
+            let s = g.dynamics.last.iterations as u64;
+            let sz = if p == "f64" { 8u64 } else { 4 };
+            let n = g.dynamics.layout.nodes as u64;
+            let na = g.dynamics.system.anchors.len() as u64;
+            let model = &g.dynamics.system.model;
+            let ns = model.nodes().len() as u64;
+            let far = model.surface.far_points.len() as u64 * 7;
+            eprintln!("  moved state: {s} sweeps, {cg} CG iterations, {d:?}");
+            // (one more where f_A's flow reaches the free nodes: their point sum then waits
+            // for f_A).
+            let extra = u64::from(flow == "all");
+            assert_eq!(
+                d.submissions,
+                2 * s + 3 + extra + cg,
+                "{flow}, {solver}, {p}"
+            );
+            // Network-sized: the targets (swimmer nodes, anchors, free nodes), source
+            // positions, forces, then the free nodes for the surface sum, once (and the
+            // free nodes' point sum again where f_A's flow reaches them);
+            // swimmer-sized per sum: far-rule forces, anchor vectors; 64 bytes of parameters.
+            let once = 4 * sz * (ns + 5 * n);
+            let per_sum = 4 * sz * (far + 2 * na) + 64;
+            let bound = once + d.submissions * per_sum;
+            assert!(
+                d.bytes_up <= bound,
+                "{flow}, {solver}, {p}: {} bytes up > {bound}",
+                d.bytes_up
+            );
+            assert!(
+                d.bytes_down <= 4 * sz * (ns + 2 * n + d.submissions * (ns + na)),
+                "{flow}, {solver}, {p}: {} bytes down",
+                d.bytes_down
+            );
+        }
+    }
 }
