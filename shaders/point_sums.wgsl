@@ -6,6 +6,9 @@
 struct Params {
     n_targets: u32,
     n_sources: u32,
+    // 1: add to the velocities of an earlier dispatch (a later chunk of sources)
+    accumulate: u32,
+    unused: u32,
     eps2: real,
     scale: real,
 }
@@ -34,6 +37,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
     }
     let eps2 = params.eps2;
     var acc = vec3<real>(0.0, 0.0, 0.0);
+    var carry = vec3<real>(0.0, 0.0, 0.0);
     for (var base = 0u; base < params.n_sources; base += WG) {
         let j = base + lid.x;
         if j < params.n_sources {
@@ -45,18 +49,30 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
         }
         workgroupBarrier();
         let count = min(WG, params.n_sources - base);
+        var tile = vec3<real>(0.0, 0.0, 0.0);
         for (var k = 0u; k < count; k++) {
             let d = x - tile_pos[k];
             let f = tile_force[k];
             let h = stokeslet_factors(dot(d, d), eps2);
-            acc += f * h.x + d * (dot(f, d) * h.y);
+            tile += f * h.x + d * (dot(f, d) * h.y);
         }
+        // The tile's sum added with compensation (Kahan): the rounding of the running
+        // total is carried in `carry`, so that in f32 the error does not grow with the
+        // number of tiles.
+        let t = tile - carry;
+        let next = acc + t;
+        carry = (next - acc) - t;
+        acc = next;
         workgroupBarrier();
     }
     if in_range {
-        velocities[4u * i] = acc.x * params.scale;
-        velocities[4u * i + 1u] = acc.y * params.scale;
-        velocities[4u * i + 2u] = acc.z * params.scale;
+        var u = acc * params.scale;
+        if params.accumulate == 1u {
+            u += vec3<real>(velocities[4u * i], velocities[4u * i + 1u], velocities[4u * i + 2u]);
+        }
+        velocities[4u * i] = u.x;
+        velocities[4u * i + 1u] = u.y;
+        velocities[4u * i + 2u] = u.z;
         velocities[4u * i + 3u] = 0.0;
     }
 }

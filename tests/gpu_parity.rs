@@ -88,6 +88,33 @@ fn point_sums(p: Precision) {
     assert!(!g.has_failed());
 }
 
+/// Sums over many sources (10⁵, forces of one sign as a network's weight would give), in
+/// f32: the interactions are f32, each tile of 64 summed in f32, the tiles accumulated with
+/// compensation, so the error stays near that of the interactions (measured 4.6e-7 of the
+/// largest velocity; 5.2e-6 without the compensation) — asserted at 2e-6. Also the check
+/// that every source counts: lavapipe ends a loop after 65 535 iterations, which dropped all
+/// sources past the 63 500th (error 0.36) until the sources were split into dispatches.
+#[test]
+fn f32_sums_over_many_sources_keep_their_accuracy() {
+    let p = Precision::F32;
+    let Some(g) = gpu(p) else { return };
+    let targets = random_points(256, 11, 40.0);
+    let m = 100_000;
+    let sources = random_points(m, 12, 40.0);
+    let forces: Vec<DVec3> = random_points(m, 13, 1.0)
+        .into_iter()
+        .map(|f| f + DVec3::new(0.5, 0.3, 0.1))
+        .collect();
+    let mut a = vec![DVec3::ZERO; targets.len()];
+    let mut b = vec![DVec3::ZERO; targets.len()];
+    g.point_velocities(&targets, &sources, &forces, 0.0796, 1.0, &mut a);
+    CpuEvaluator::default().point_velocities(&targets, &sources, &forces, 0.0796, 1.0, &mut b);
+    assert!(!g.has_failed());
+    let e = worst(&a, &b);
+    eprintln!("f32 point sums over 1e5 sources: {e:.3e}");
+    assert!(e <= 2e-6, "{e:.3e}");
+}
+
 #[test]
 fn point_sums_f32() {
     point_sums(Precision::F32)
@@ -286,7 +313,7 @@ fn reused_buffers_do_not_leak_between_calls() {
 
 /// The host↔device counters count what a point-sum call moves: one submission; up, the
 /// targets and the source positions (4 values each, kept on the device while they repeat),
-/// the forces (4 values each) and the parameters (two counts, ε² and the scale), each padded
+/// the forces (4 values each) and the parameters (four u32, ε² and the scale), each padded
 /// to 16 bytes; down, the 4 values per target. A second call at the same positions uploads
 /// only the forces and the parameters. The CPU evaluator reports none.
 #[test]
@@ -319,7 +346,7 @@ fn host_device_traffic_is_counted() {
                 };
                 assert_eq!(
                     d.bytes_up,
-                    positions + pad(4 * m64 * sz) + pad(8 + 2 * sz),
+                    positions + pad(4 * m64 * sz) + pad(16 + 2 * sz),
                     "{p:?} {n} × {m}, call {call}"
                 );
             }
@@ -355,7 +382,7 @@ fn kept_positions_are_reused_only_when_equal() {
     check(&targets, &moved, "one source moved by one ulp");
     let d = g.transfers().unwrap() - before;
     let pad = |b: u64| b.div_ceil(16) * 16;
-    assert_eq!(d.bytes_up, 2 * pad(4 * m as u64 * 8) + pad(8 + 16));
+    assert_eq!(d.bytes_up, 2 * pad(4 * m as u64 * 8) + pad(16 + 16));
     for k in 0..12 {
         let t = random_points(n, 100 + k, 3.0);
         check(&t, &sources, "another target set");

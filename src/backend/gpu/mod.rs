@@ -463,6 +463,8 @@ impl GpuDevice {
         )
     }
 
+    /// One dispatch of `pipeline` with `buffers` bound in order, then `out_size` bytes of
+    /// `out` read back (one submission).
     pub fn run(
         &self,
         pipeline: &wgpu::ComputePipeline,
@@ -471,30 +473,48 @@ impl GpuDevice {
         out: &Slot,
         out_size: u64,
     ) -> Result<Vec<u8>> {
+        self.run_passes(pipeline, &[(buffers, workgroups)], out, out_size)
+    }
+
+    /// Several dispatches of `pipeline`, in order, each with its own bindings, in one
+    /// submission; then `out_size` bytes of `out` read back.
+    pub fn run_passes(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        passes: &[(&[&dyn Bindable], (u32, u32))],
+        out: &Slot,
+        out_size: u64,
+    ) -> Result<Vec<u8>> {
         if self.is_lost() {
             return Err(Error::Gpu("the GPU device is lost".into()));
         }
         let layout = pipeline.get_bind_group_layout(0);
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
+        let groups: Vec<(wgpu::BindGroup, (u32, u32))> = passes
             .iter()
-            .enumerate()
-            .map(|(k, b)| {
-                let (buffer, size) = b.binding();
-                wgpu::BindGroupEntry {
-                    binding: k as u32,
-                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                        buffer,
-                        offset: 0,
-                        size: std::num::NonZeroU64::new(size),
-                    }),
-                }
+            .map(|(buffers, workgroups)| {
+                let entries: Vec<wgpu::BindGroupEntry> = buffers
+                    .iter()
+                    .enumerate()
+                    .map(|(k, b)| {
+                        let (buffer, size) = b.binding();
+                        wgpu::BindGroupEntry {
+                            binding: k as u32,
+                            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                                buffer,
+                                offset: 0,
+                                size: std::num::NonZeroU64::new(size),
+                            }),
+                        }
+                    })
+                    .collect();
+                let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: None,
+                    layout: &layout,
+                    entries: &entries,
+                });
+                (group, *workgroups)
             })
             .collect();
-        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: None,
-            layout: &layout,
-            entries: &entries,
-        });
         let read = out_size.max(16).div_ceil(16) * 16;
         let staging_slot = self.take(
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
@@ -508,8 +528,10 @@ impl GpuDevice {
                 timestamp_writes: None,
             });
             pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, &group, &[]);
-            pass.dispatch_workgroups(workgroups.0, workgroups.1, 1);
+            for (group, workgroups) in &groups {
+                pass.set_bind_group(0, group, &[]);
+                pass.dispatch_workgroups(workgroups.0, workgroups.1, 1);
+            }
         }
         enc.copy_buffer_to_buffer(out.buffer(), 0, staging, 0, read.min(out.size));
         self.queue.submit(Some(enc.finish()));

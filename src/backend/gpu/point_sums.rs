@@ -4,11 +4,29 @@
 
 use glam::DVec3;
 
-use super::{params, GpuDevice};
+use super::{Bindable, GpuDevice, Precision};
 use crate::error::Result;
 
 pub const SOURCE: &str = include_str!("../../../shaders/point_sums.wgsl");
 const WG: usize = 64;
+
+/// Sources per dispatch at most; the dispatches of one call add into the same velocities
+/// in one submission. Mesa's llvmpipe (lavapipe) ends any loop after 65 535 iterations of
+/// one invocation (its loop limiter), which silently dropped every source past about the
+/// 63 500th (the sources plus the tiles); real GPUs have no such limit.
+pub const SOURCES_PER_DISPATCH: usize = 32_768;
+
+/// Params uniform of the kernel: the two counts, whether to add to the velocities already
+/// there (later source chunks), then ε² and the scale in the kernel's precision.
+fn point_params(p: Precision, a: u32, b: u32, accumulate: bool, eps2: f64, scale: f64) -> Vec<u8> {
+    let mut v = Vec::new();
+    v.extend_from_slice(&a.to_le_bytes());
+    v.extend_from_slice(&b.to_le_bytes());
+    v.extend_from_slice(&u32::from(accumulate).to_le_bytes());
+    v.extend_from_slice(&0u32.to_le_bytes());
+    v.extend_from_slice(&p.bytes(&[eps2, scale]));
+    v
+}
 
 pub struct PointSums {
     pipeline: wgpu::ComputePipeline,
@@ -41,7 +59,7 @@ impl PointSums {
         }
         let p = dev.precision;
         let max = dev.max_binding() as usize;
-        let src_chunk = (max / (4 * p.size())).max(WG);
+        let src_chunk = (max / (4 * p.size())).clamp(WG, SOURCES_PER_DISPATCH);
         let tgt_chunk = (max / (4 * p.size()))
             .min(dev.limits.max_compute_workgroups_per_dimension as usize * WG)
             .max(WG);
@@ -55,29 +73,35 @@ impl PointSums {
             let tbuf = dev.resident(&packed(&targets[t0..t1]));
             let out_size = (4 * (t1 - t0) * p.size()) as u64;
             let obuf = dev.output(out_size);
-            for s0 in (0..sources.len()).step_by(src_chunk) {
-                let s1 = (s0 + src_chunk).min(sources.len());
+            let chunks: Vec<(usize, usize)> = (0..sources.len())
+                .step_by(src_chunk)
+                .map(|s0| (s0, (s0 + src_chunk).min(sources.len())))
+                .collect();
+            let mut held = Vec::with_capacity(chunks.len());
+            for (k, &(s0, s1)) in chunks.iter().enumerate() {
                 let ybuf = dev.resident(&packed(&sources[s0..s1]));
                 let fbuf = dev.storage(&packed(&forces[s0..s1]));
-                let ubuf = dev.uniform(&params(
+                let ubuf = dev.uniform(&point_params(
                     p,
                     (t1 - t0) as u32,
                     (s1 - s0) as u32,
+                    k > 0,
                     epsilon * epsilon,
                     scale,
                 ));
-                let groups = (t1 - t0).div_ceil(WG) as u32;
-                let bytes = dev.run(
-                    &self.pipeline,
-                    &[&ubuf, &tbuf, &ybuf, &fbuf, &obuf],
-                    (groups, 1),
-                    &obuf,
-                    out_size,
-                )?;
-                let v = p.values(&bytes);
-                for (k, u) in out[t0..t1].iter_mut().enumerate() {
-                    *u += DVec3::new(v[4 * k], v[4 * k + 1], v[4 * k + 2]);
-                }
+                held.push((ubuf, ybuf, fbuf));
+            }
+            let bindings: Vec<[&dyn Bindable; 5]> = held
+                .iter()
+                .map(|(u, y, f)| [u as &dyn Bindable, &tbuf, y, f, &obuf])
+                .collect();
+            let groups = (t1 - t0).div_ceil(WG) as u32;
+            let passes: Vec<(&[&dyn Bindable], (u32, u32))> =
+                bindings.iter().map(|b| (&b[..], (groups, 1))).collect();
+            let bytes = dev.run_passes(&self.pipeline, &passes, &obuf, out_size)?;
+            let v = p.values(&bytes);
+            for (k, u) in out[t0..t1].iter_mut().enumerate() {
+                *u = DVec3::new(v[4 * k], v[4 * k + 1], v[4 * k + 2]);
             }
         }
         Ok(())
