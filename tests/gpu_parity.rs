@@ -440,8 +440,9 @@ anchor_solver = "{anchor_solver}"
 /// the accuracy docs/results.md states (1e-5 of the largest node velocity, 1e-5 relative on
 /// U, Ω_B, Ω_F; measured 2.5e-6 and 3e-7). And what one evaluation at a new state moves across the bus: the network's
 /// positions and forces once (not once per coupling sweep), swimmer-sized vectors per sweep,
-/// and 2 s + 3 submissions for s sweeps (plus one per conjugate-gradient iteration and solve, and
-/// one where f_A's flow reaches the free nodes).
+/// and 2 s + 3 submissions for s sweeps (one more where f_A's flow reaches the free nodes),
+/// plus, for the iterative anchor solve, one or two per solve on an f64 device (the
+/// iteration runs there) or one per product in f32 (iterated on the host).
 #[test]
 fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
     let Some(probe) = gpu(Precision::F32) else {
@@ -502,8 +503,8 @@ fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
             g.dynamics.eval(1e-6, &moved, &mut dg).unwrap();
             let d = g.dynamics.eval.transfers().unwrap() - t0;
             let stats = g.dynamics.system.anchor_stats;
-            // Each conjugate-gradient solve applies A_AA once for its starting residual.
-            let cg = stats.iterations - cg0.iterations + stats.solves - cg0.solves;
+            let (cg_iterations, solves) =
+                (stats.iterations - cg0.iterations, stats.solves - cg0.solves);
             let s = g.dynamics.last.iterations as u64;
             let sz = if p == "f64" { 8u64 } else { 4 };
             let n = g.dynamics.layout.nodes as u64;
@@ -511,15 +512,29 @@ fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
             let model = &g.dynamics.system.model;
             let ns = model.nodes().len() as u64;
             let far = model.surface.far_points.len() as u64 * 7;
-            eprintln!("  moved state: {s} sweeps, {cg} CG iterations, {d:?}");
+            eprintln!("  moved state: {s} sweeps, {solves} anchor solves, {cg_iterations} CG iterations, {d:?}");
             // (one more where f_A's flow reaches the free nodes: their point sum then waits
             // for f_A).
             let extra = u64::from(flow == "all");
-            assert_eq!(
-                d.submissions,
-                2 * s + 3 + extra + cg,
-                "{flow}, {solver}, {p}"
-            );
+            let sums = 2 * s + 3 + extra;
+            if solver == "dense" {
+                assert_eq!(d.submissions, sums, "{flow}, {solver}, {p}");
+            } else if p == "f64" {
+                // On the device: a batch of iterations per submission, the batch one more
+                // than the last solve took, so that a solve takes one or two.
+                assert!(
+                    d.submissions > sums && d.submissions <= sums + 2 * solves,
+                    "{flow}, {solver}, {p}: {} submissions for {solves} solves",
+                    d.submissions
+                );
+            } else {
+                // f32: iterated on the host, one submission per product (the start's too).
+                assert_eq!(
+                    d.submissions,
+                    sums + cg_iterations + solves,
+                    "{flow}, {solver}, {p}"
+                );
+            }
             // Network-sized: the targets (swimmer nodes, anchors, free nodes), source
             // positions, forces, then the free nodes for the surface sum, once (and the
             // free nodes' point sum again where f_A's flow reaches them);
@@ -539,4 +554,68 @@ fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
             );
         }
     }
+}
+
+/// Conjugate gradients on the device against the host's iteration with the CPU's sums, on a
+/// disturbed 8 × 8 × 8 lattice of anchors (spacing 1.24 μm, ε_N = 0.0796 μm): the same
+/// solution (to 1e-12 of its size), the same number of iterations (±1: the dot products are
+/// summed in another order), one submission when the batch holds the whole solve, x
+/// started from a guess; and the host's error when the iteration limit is too low.
+#[test]
+fn conjugate_gradients_on_the_device_match_the_host() {
+    let Some(g) = gpu(Precision::F64) else {
+        return;
+    };
+    let mut r = SplitMix64::new(5);
+    let mut points = Vec::new();
+    for i in 0..8 {
+        for j in 0..8 {
+            for k in 0..8 {
+                let jitter = DVec3::new(r.uniform(), r.uniform(), r.uniform()) * 0.1;
+                points.push(DVec3::new(i as f64, j as f64, k as f64) * 1.24 + jitter);
+            }
+        }
+    }
+    let n = points.len();
+    let b = random_points(n, 21, 10.0);
+    let guess = random_points(n, 22, 0.01);
+    let (eps, mu, tol) = (0.0796, 1.0, 1e-12);
+    let cpu = CpuEvaluator::default();
+    let mut xh = guess.clone();
+    let apply =
+        |x: &[DVec3], y: &mut [DVec3]| cpu.point_velocities(&points, &points, x, eps, mu, y);
+    let host = swimnet::solve::anchors::conjugate_gradients(apply, &b, &mut xh, tol, 1000).unwrap();
+    let mut xd = guess.clone();
+    let before = g.transfers().unwrap();
+    let device = g
+        .point_conjugate_gradients(&points, eps, mu, &b, &mut xd, tol, 1000)
+        .expect("an f64 device iterates itself")
+        .unwrap();
+    let d = g.transfers().unwrap() - before;
+    let e = worst(&xd, &xh);
+    eprintln!("{n} anchors: host {host} iterations, device {device} ({d:?}), difference {e:.2e}");
+    assert!(host > 5);
+    assert!(device.abs_diff(host) <= 1, "host {host}, device {device}");
+    assert!(e <= 1e-12, "{e:.3e}");
+    // Up: positions, b, x and the scalars; down: the scalars and x, per submission.
+    let vec = 4 * 8 * n as u64;
+    assert!(d.bytes_up <= 3 * vec + 256, "{d:?}");
+    assert_eq!(d.bytes_down, d.submissions * (vec + 64), "{d:?}");
+    // The next solve is batched to what this one took: one submission.
+    let mut again = guess.clone();
+    let before = g.transfers().unwrap();
+    g.point_conjugate_gradients(&points, eps, mu, &b, &mut again, tol, 1000)
+        .unwrap()
+        .unwrap();
+    assert_eq!((g.transfers().unwrap() - before).submissions, 1);
+    assert_eq!(again, xd, "the same solve twice on the device");
+    // Too few iterations allowed: the host's error.
+    let mut x = guess.clone();
+    let e = g
+        .point_conjugate_gradients(&points, eps, mu, &b, &mut x, tol, 3)
+        .unwrap()
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("did not reach the relative residual"), "{e}");
+    assert!(!g.has_failed());
 }

@@ -168,6 +168,24 @@ pub trait Evaluator: Send + Sync {
         out: &mut [DVec3],
     );
 
+    /// Conjugate gradients for A x = b, A the point sums among `points` (S_ε, viscosity),
+    /// run where the evaluator's sums are, from the starting `x` until |b − A x| ≤
+    /// tolerance·|b| (the iteration of `solve::anchors::conjugate_gradients`). None: not
+    /// offered here (the caller iterates on the host with [`Evaluator::point_velocities`]).
+    #[allow(clippy::too_many_arguments)]
+    fn point_conjugate_gradients(
+        &self,
+        _points: &[DVec3],
+        _epsilon: f64,
+        _viscosity: f64,
+        _b: &[DVec3],
+        _x: &mut [DVec3],
+        _tolerance: f64,
+        _max_iterations: usize,
+    ) -> Option<crate::error::Result<usize>> {
+        None
+    }
+
     /// The dense block B with u(target_i) = Σ_n B[3i+a, 3n+b] f_n[b], written row-major into
     /// `out` with leading dimension `ld` ≥ 3·nodes (rows 3 per target). Entries outside the
     /// block's columns are left alone.

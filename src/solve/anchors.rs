@@ -140,10 +140,24 @@ impl AnchorSolver {
                 tolerance,
                 max_iterations,
             } => {
-                let apply = |x: &[DVec3], y: &mut [DVec3]| {
-                    eval.point_velocities(positions, positions, x, epsilon, viscosity, y)
+                // On the evaluator's device where it offers that, else here with its sums.
+                let n = match eval.point_conjugate_gradients(
+                    positions,
+                    epsilon,
+                    viscosity,
+                    b,
+                    f,
+                    *tolerance,
+                    *max_iterations,
+                ) {
+                    Some(done) => done?,
+                    None => {
+                        let apply = |x: &[DVec3], y: &mut [DVec3]| {
+                            eval.point_velocities(positions, positions, x, epsilon, viscosity, y)
+                        };
+                        conjugate_gradients(apply, b, f, *tolerance, *max_iterations)?
+                    }
                 };
-                let n = conjugate_gradients(apply, b, f, *tolerance, *max_iterations)?;
                 stats.solves += 1;
                 stats.iterations += n as u64;
                 Ok(())

@@ -11,9 +11,10 @@
 
 use glam::DVec3;
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use super::block::Block;
+use super::cg::DeviceCg;
 use super::point_sums::PointSums;
 use super::{GpuDevice, Precision};
 use crate::backend::cpu::CpuEvaluator;
@@ -26,6 +27,10 @@ pub struct GpuEvaluator {
     pub device: GpuDevice,
     point_sums: PointSums,
     block: Block,
+    /// Conjugate gradients on the device (f64 devices).
+    cg: Option<DeviceCg>,
+    /// Iterations the last device solve took: the next one encodes one more per submission.
+    cg_batch: AtomicUsize,
     cpu: CpuEvaluator,
     failed: AtomicBool,
 }
@@ -35,6 +40,8 @@ impl GpuEvaluator {
         GpuEvaluator {
             point_sums: PointSums::new(&device),
             block: Block::new(&device),
+            cg: DeviceCg::new(&device),
+            cg_batch: AtomicUsize::new(8),
             device,
             cpu: CpuEvaluator::default(),
             failed: AtomicBool::new(false),
@@ -134,6 +141,45 @@ impl Evaluator for GpuEvaluator {
         }
         self.cpu
             .point_velocities(targets, sources, forces, epsilon, viscosity, out)
+    }
+
+    fn point_conjugate_gradients(
+        &self,
+        points: &[DVec3],
+        epsilon: f64,
+        viscosity: f64,
+        b: &[DVec3],
+        x: &mut [DVec3],
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> Option<Result<usize>> {
+        if self.has_failed() {
+            return None;
+        }
+        let cg = self.cg.as_ref()?;
+        let batch = self.cg_batch.load(Ordering::Relaxed);
+        match cg.solve(
+            &self.device,
+            &self.point_sums,
+            points,
+            epsilon,
+            prefactor(viscosity),
+            b,
+            x,
+            tolerance,
+            max_iterations,
+            batch,
+        )? {
+            Ok(n) => {
+                self.cg_batch.store(n + 1, Ordering::Relaxed);
+                Some(Ok(n))
+            }
+            Err(e @ crate::Error::Gpu(_)) => {
+                self.fail("conjugate gradients", e);
+                None
+            }
+            Err(e) => Some(Err(e)),
+        }
     }
 
     fn surface_velocities(

@@ -12,6 +12,7 @@
 //! and carries on with the CPU path.
 
 pub mod block;
+pub mod cg;
 pub mod point_sums;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -217,6 +218,9 @@ impl Bindable for Slot<'_> {
         (self.buffer(), self.size)
     }
 }
+
+/// One dispatch: the buffers bound in order and the workgroups.
+pub type Pass<'a, 'b> = (&'a [&'b dyn Bindable], (u32, u32));
 
 /// A read-only storage buffer whose contents were uploaded once and are kept on the device
 /// while the same bytes keep being asked for ([`GpuDevice::resident`]).
@@ -481,7 +485,7 @@ impl GpuDevice {
     pub fn run_passes(
         &self,
         pipeline: &wgpu::ComputePipeline,
-        passes: &[(&[&dyn Bindable], (u32, u32))],
+        passes: &[Pass],
         out: &Slot,
         out_size: u64,
     ) -> Result<Vec<u8>> {
@@ -515,12 +519,6 @@ impl GpuDevice {
                 (group, *workgroups)
             })
             .collect();
-        let read = out_size.max(16).div_ceil(16) * 16;
-        let staging_slot = self.take(
-            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            read,
-        );
-        let staging = staging_slot.buffer();
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -533,7 +531,32 @@ impl GpuDevice {
                 pass.dispatch_workgroups(workgroups.0, workgroups.1, 1);
             }
         }
-        enc.copy_buffer_to_buffer(out.buffer(), 0, staging, 0, read.min(out.size));
+        let mut data = self.submit_and_read(enc, &[(out.buffer(), out_size)])?;
+        Ok(data.pop().expect("one read-back"))
+    }
+
+    /// Submit `enc` (one submission), after copying the first `size` bytes of each buffer in
+    /// `reads` to a staging buffer; wait, and return those bytes.
+    pub fn submit_and_read(
+        &self,
+        mut enc: wgpu::CommandEncoder,
+        reads: &[(&wgpu::Buffer, u64)],
+    ) -> Result<Vec<Vec<u8>>> {
+        let padded: Vec<u64> = reads
+            .iter()
+            .map(|(_, size)| size.max(&16).div_ceil(16) * 16)
+            .collect();
+        let total: u64 = padded.iter().sum();
+        let staging_slot = self.take(
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            total,
+        );
+        let staging = staging_slot.buffer();
+        let mut offset = 0;
+        for ((buffer, _), &len) in reads.iter().zip(&padded) {
+            enc.copy_buffer_to_buffer(buffer, 0, staging, offset, len.min(buffer.size()));
+            offset += len;
+        }
         self.queue.submit(Some(enc.finish()));
         self.submissions.fetch_add(1, Ordering::Relaxed);
         let (tx, rx) = std::sync::mpsc::channel();
@@ -548,18 +571,25 @@ impl GpuDevice {
             Ok(Err(e)) => return Err(Error::Gpu(format!("GPU read-back failed: {e}"))),
             Err(_) => return Err(Error::Gpu("GPU read-back never completed".into())),
         }
-        let data = staging
-            .get_mapped_range(..out_size)
-            .map_err(|e| Error::Gpu(format!("GPU read-back failed: {e:?}")))?
-            .to_vec();
+        let mut out = Vec::with_capacity(reads.len());
+        let mut offset = 0;
+        {
+            let view = staging
+                .get_mapped_range(..)
+                .map_err(|e| Error::Gpu(format!("GPU read-back failed: {e:?}")))?;
+            for ((_, size), &len) in reads.iter().zip(&padded) {
+                out.push(view[offset as usize..(offset + size) as usize].to_vec());
+                self.bytes_down.fetch_add(*size, Ordering::Relaxed);
+                offset += len;
+            }
+        }
         staging.unmap();
-        self.bytes_down.fetch_add(out_size, Ordering::Relaxed);
         if self.is_lost() {
             return Err(Error::Gpu(
                 "the GPU device was lost during the computation".into(),
             ));
         }
-        Ok(data)
+        Ok(out)
     }
 }
 

@@ -4,7 +4,7 @@
 
 use glam::DVec3;
 
-use super::{Bindable, GpuDevice, Precision};
+use super::{Bindable, GpuDevice, Pass, Precision};
 use crate::error::Result;
 
 pub const SOURCE: &str = include_str!("../../../shaders/point_sums.wgsl");
@@ -18,7 +18,14 @@ pub const SOURCES_PER_DISPATCH: usize = 32_768;
 
 /// Params uniform of the kernel: the two counts, whether to add to the velocities already
 /// there (later source chunks), then ε² and the scale in the kernel's precision.
-fn point_params(p: Precision, a: u32, b: u32, accumulate: bool, eps2: f64, scale: f64) -> Vec<u8> {
+pub(super) fn point_params(
+    p: Precision,
+    a: u32,
+    b: u32,
+    accumulate: bool,
+    eps2: f64,
+    scale: f64,
+) -> Vec<u8> {
     let mut v = Vec::new();
     v.extend_from_slice(&a.to_le_bytes());
     v.extend_from_slice(&b.to_le_bytes());
@@ -37,6 +44,10 @@ impl PointSums {
         PointSums {
             pipeline: dev.pipeline("point_sums", SOURCE),
         }
+    }
+
+    pub(super) fn pipeline(&self) -> &wgpu::ComputePipeline {
+        &self.pipeline
     }
 
     /// Velocities at `targets` (overwrites `out`), scaled by `scale` = 1/(8πμ).
@@ -96,8 +107,7 @@ impl PointSums {
                 .map(|(u, y, f)| [u as &dyn Bindable, &tbuf, y, f, &obuf])
                 .collect();
             let groups = (t1 - t0).div_ceil(WG) as u32;
-            let passes: Vec<(&[&dyn Bindable], (u32, u32))> =
-                bindings.iter().map(|b| (&b[..], (groups, 1))).collect();
+            let passes: Vec<Pass> = bindings.iter().map(|b| (&b[..], (groups, 1))).collect();
             let bytes = dev.run_passes(&self.pipeline, &passes, &obuf, out_size)?;
             let v = p.values(&bytes);
             for (k, u) in out[t0..t1].iter_mut().enumerate() {
