@@ -186,6 +186,12 @@ pub trait Evaluator: Send + Sync {
         None
     }
 
+    /// Whether [`Evaluator::point_conjugate_gradients`] runs on a hardware GPU (where the
+    /// iterative anchor solve pays from about a thousand anchors on).
+    fn iterates_on_hardware(&self) -> bool {
+        false
+    }
+
     /// The dense block B with u(target_i) = Σ_n B[3i+a, 3n+b] f_n[b], written row-major into
     /// `out` with leading dimension `ld` ≥ 3·nodes (rows 3 per target). Entries outside the
     /// block's columns are left alone.

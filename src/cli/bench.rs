@@ -56,13 +56,17 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         .is_dense(sizes.anchors as usize);
     if !a.json {
         outln!(
-            "swimnet bench: {}: about {:.2} GiB at its peak ({:.0} swimmer nodes, {:.0} network nodes, {:.0} anchors solved {})",
+            "swimnet bench: {}: about {:.2} GiB at its peak ({:.0} swimmer nodes, {:.0} network nodes, {:.0} anchors, {})",
             cfg.source,
             memory / 1024f64.powi(3),
             sizes.swimmer_nodes,
             sizes.network_nodes,
             sizes.anchors,
-            if dense_anchors { "densely" } else { "iteratively" }
+            if dense_anchors {
+                "their dense factors counted (a hardware GPU may iterate instead)"
+            } else {
+                "solved iteratively"
+            }
         );
     }
     let t0 = Instant::now();

@@ -25,6 +25,17 @@ use crate::kernel::cortez2005::point_block;
 /// the 3 120 anchors of configs/large_lattice.toml) and the iterative solve beyond.
 pub const DENSE_AUTO_LIMIT_BYTES: f64 = 1.5e9;
 
+/// `auto` on a hardware GPU that iterates itself (f64) takes conjugate gradients from this
+/// many anchors on. Why (counted, not yet timed on a hardware GPU; `scripts/device_check.sh`
+/// benches both): a dense solve reads its 8·(3N_A)² bytes of factors from host memory, 72 MB
+/// at 1 000 anchors (≈ 7 ms at 10 GB/s), at every solve, two to four per right-hand side;
+/// the device's iteration costs about ten products of N_A² interactions (10⁷: ≈ 0.1 ms at
+/// 10¹¹ interactions per second) in one or two submissions. Below, the dense solve is cheap
+/// anyway. On lavapipe (a software GPU, 10⁸ interactions per second) dense is faster:
+/// lattice_1e4 5.8 s against 8.2 s per right-hand side, so software adapters keep the host
+/// rule.
+pub const DEVICE_ITERATIVE_FROM_ANCHORS: usize = 1000;
+
 /// The choice of `run.coupling.anchor_solver`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -43,11 +54,20 @@ impl AnchorSolverChoice {
         8.0 * n * n
     }
 
-    /// Whether `anchors` anchors are solved densely.
+    /// Whether `anchors` anchors are solved densely where the iteration runs on the host
+    /// (what the memory estimate before set-up assumes: at most what the run will hold).
     pub fn is_dense(self, anchors: usize) -> bool {
+        self.is_dense_with(anchors, false)
+    }
+
+    /// Whether `anchors` anchors are solved densely, `device_iterates` telling that the
+    /// evaluator runs conjugate gradients on a hardware GPU: `auto` then takes the
+    /// iteration from [`DEVICE_ITERATIVE_FROM_ANCHORS`] anchors on.
+    pub fn is_dense_with(self, anchors: usize, device_iterates: bool) -> bool {
         match self {
             AnchorSolverChoice::Dense => true,
             AnchorSolverChoice::Iterative => false,
+            AnchorSolverChoice::Auto if device_iterates => anchors < DEVICE_ITERATIVE_FROM_ANCHORS,
             AnchorSolverChoice::Auto => Self::dense_bytes(anchors) <= DENSE_AUTO_LIMIT_BYTES,
         }
     }
@@ -74,7 +94,8 @@ pub struct AnchorSolveStats {
 }
 
 impl AnchorSolver {
-    /// The solver for anchors at `positions` (lab frame).
+    /// The solver for anchors at `positions` (lab frame); `device_iterates`: the evaluator
+    /// runs conjugate gradients on a hardware GPU ([`AnchorSolverChoice::is_dense_with`]).
     pub fn new(
         choice: AnchorSolverChoice,
         positions: &[DVec3],
@@ -82,8 +103,9 @@ impl AnchorSolver {
         viscosity: f64,
         tolerance: f64,
         max_iterations: usize,
+        device_iterates: bool,
     ) -> Self {
-        if choice.is_dense(positions.len()) {
+        if choice.is_dense_with(positions.len(), device_iterates) {
             let na = 3 * positions.len();
             let mut a = vec![0.0; na * na];
             point_block(positions, positions, epsilon, viscosity, &mut a, na, 0);
@@ -257,8 +279,16 @@ mod tests {
         let b: Vec<DVec3> = (0..pos.len())
             .map(|_| DVec3::new(rng.uniform(), rng.uniform() - 0.5, rng.uniform()))
             .collect();
-        let dense = AnchorSolver::new(AnchorSolverChoice::Dense, &pos, eps, mu, 0.0, 0);
-        let cg = AnchorSolver::new(AnchorSolverChoice::Iterative, &pos, eps, mu, 1e-12, 500);
+        let dense = AnchorSolver::new(AnchorSolverChoice::Dense, &pos, eps, mu, 0.0, 0, false);
+        let cg = AnchorSolver::new(
+            AnchorSolverChoice::Iterative,
+            &pos,
+            eps,
+            mu,
+            1e-12,
+            500,
+            false,
+        );
         // A frame turned against the lab: positions and b in that frame, the LU in the lab.
         let rot = DMat3::from_quat(glam::DQuat::from_axis_angle(
             DVec3::new(1.0, 2.0, 3.0).normalize(),
@@ -290,7 +320,15 @@ mod tests {
             .unwrap();
         assert!(stats.iterations - before <= 1);
         // Too few iterations: an error that says what to change.
-        let short = AnchorSolver::new(AnchorSolverChoice::Iterative, &pos, eps, mu, 1e-14, 2);
+        let short = AnchorSolver::new(
+            AnchorSolverChoice::Iterative,
+            &pos,
+            eps,
+            mu,
+            1e-14,
+            2,
+            false,
+        );
         let mut f0 = vec![DVec3::ZERO; pos.len()];
         let e = short
             .solve(&eval, &pos_f, rot, eps, mu, &b, &mut f0, &mut stats)
@@ -305,5 +343,11 @@ mod tests {
         assert!(!AnchorSolverChoice::Auto.is_dense(7000));
         assert!(AnchorSolverChoice::Dense.is_dense(7000));
         assert!(!AnchorSolverChoice::Iterative.is_dense(10));
+        // Where a hardware GPU iterates itself, from a thousand anchors on; overridable.
+        assert!(AnchorSolverChoice::Auto.is_dense_with(999, true));
+        assert!(!AnchorSolverChoice::Auto.is_dense_with(1000, true));
+        assert!(AnchorSolverChoice::Auto.is_dense_with(1000, false));
+        assert!(AnchorSolverChoice::Dense.is_dense_with(3120, true));
+        assert!(!AnchorSolverChoice::Iterative.is_dense_with(10, true));
     }
 }

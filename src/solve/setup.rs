@@ -82,6 +82,7 @@ impl CoupledSystem {
                 model.viscosity,
                 params.anchor_tolerance,
                 params.anchor_max_iterations,
+                eval.iterates_on_hardware(),
             )
         });
         Ok(CoupledSystem {

@@ -143,6 +143,10 @@ impl Evaluator for GpuEvaluator {
             .point_velocities(targets, sources, forces, epsilon, viscosity, out)
     }
 
+    fn iterates_on_hardware(&self) -> bool {
+        self.cg.is_some() && self.device.adapter.hardware && !self.has_failed()
+    }
+
     fn point_conjugate_gradients(
         &self,
         points: &[DVec3],
