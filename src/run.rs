@@ -44,6 +44,10 @@ struct Driver {
     wall_offset: f64,
     started: Instant,
     steps_at_start: u64,
+    /// The evaluator's host↔device counters and the right-hand sides when this process
+    /// began its loop (the summary's traffic per right-hand side is since then).
+    transfers_at_start: Option<crate::backend::gpu::Transfers>,
+    evaluations_at_start: u64,
 }
 
 /// Start a run of `cfg` in `dir`. Everything is set up (and every input checked) before the
@@ -87,6 +91,8 @@ pub fn start_locked(
         wall_offset: 0.0,
         started: Instant::now(),
         steps_at_start: 0,
+        transfers_at_start: sim.dynamics.eval.transfers(),
+        evaluations_at_start: sim.integrator.state.evaluations,
     };
     d.log(&format!(
         "start: {} swimmer nodes, {} network nodes ({} anchors), {} links; backend {}; Newtonian speed {:.4} μm/s, motor {:.3} Hz, T_B {:.5} s",
@@ -169,6 +175,8 @@ pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Re
         wall_offset: ck.wall_seconds,
         started: Instant::now(),
         steps_at_start: sim.integrator.state.accepted,
+        transfers_at_start: sim.dynamics.eval.transfers(),
+        evaluations_at_start: sim.integrator.state.evaluations,
     };
     d.log(&format!("resume at t = {:.6e} s", sim.t));
     drive(&mut sim, &mut d, opts)?;
@@ -393,6 +401,19 @@ fn write_summary(
     let rotations = sim.dynamics.layout.view(&sim.y).phase() / (2.0 * std::f64::consts::PI);
     let finite = |v: f64| v.is_finite().then_some(v);
     let per_rotation = |n: u64| (rotations > 0.0).then(|| n as f64 / rotations);
+    let evaluated = st.evaluations.saturating_sub(d.evaluations_at_start);
+    let host_device_per_rhs = match (d.transfers_at_start, sim.dynamics.eval.transfers()) {
+        (Some(a), Some(b)) if evaluated > 0 => {
+            let t = b - a;
+            let k = evaluated as f64;
+            Some(crate::output::summary::HostDevice {
+                bytes_up: t.bytes_up as f64 / k,
+                bytes_down: t.bytes_down as f64 / k,
+                submissions: t.submissions as f64 / k,
+            })
+        }
+        _ => None,
+    };
     Summary {
         status,
         message: message.map(str::to_string),
@@ -425,6 +446,7 @@ fn write_summary(
         rhs_per_motor_rotation: per_rotation(st.evaluations),
         rows: m.rows,
         wall_seconds: d.wall(),
+        host_device_per_rhs,
     }
     .write(&d.run.summary_path())
 }

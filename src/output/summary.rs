@@ -60,6 +60,19 @@ pub struct Summary {
     pub rhs_per_motor_rotation: Option<f64>,
     pub rows: u64,
     pub wall_seconds: f64,
+    /// GPU backends: host↔device traffic per right-hand side evaluated by the process that
+    /// wrote this summary (counted by the code; null on the CPU).
+    #[serde(default)]
+    pub host_device_per_rhs: Option<HostDevice>,
+}
+
+/// Host↔device traffic per right-hand side: bytes written to the device, bytes read back,
+/// command submissions.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct HostDevice {
+    pub bytes_up: f64,
+    pub bytes_down: f64,
+    pub submissions: f64,
 }
 
 impl Summary {
@@ -128,6 +141,7 @@ mod tests {
             rhs_per_motor_rotation: Some(80.0 / 17.0),
             rows: 51,
             wall_seconds: 3.5,
+            host_device_per_rhs: None,
         };
         let text = s.to_json();
         let back: Summary = serde_json::from_str(&text).unwrap();
