@@ -211,17 +211,22 @@ impl Evaluator for GpuEvaluator {
         };
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
+        // Only targets inside the surface's near bound have near elements (one distance
+        // for every other target, as on the CPU path).
         out.par_iter_mut().zip(targets.par_iter()).for_each_init(
-            Scratch::default,
-            |scratch, (u, &x)| {
+            || (Scratch::default(), Vec::new()),
+            |(scratch, near), (u, &x)| {
+                surface.near_elements(x, near);
+                if near.is_empty() {
+                    return;
+                }
                 let mut corr = DVec3::ZERO;
-                for (e, el) in surface.mesh.elements.iter().enumerate() {
-                    if surface.is_near(x, e) {
-                        let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
-                        corr += surface.element_velocity(x, e, &d, eps2, scratch);
-                        for (p, f) in surface.far_points[e].iter().zip(&far[e]) {
-                            corr -= apply(x - *p, *f, eps2);
-                        }
+                for &e in near.iter() {
+                    let el = &surface.mesh.elements[e];
+                    let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
+                    corr += surface.element_velocity(x, e, &d, eps2, scratch);
+                    for (p, f) in surface.far_points[e].iter().zip(&far[e]) {
+                        corr -= apply(x - *p, *f, eps2);
                     }
                 }
                 *u += corr * c;
