@@ -274,6 +274,12 @@ atol = 1e-7
         sums[1]["backend"]
     );
     assert_eq!(sums[1]["precision"], "f64");
+    // The GPU run's summary says what crossed the bus per right-hand side; the CPU's has none.
+    assert!(sums[0]["host_device_per_rhs"].is_null());
+    let traffic = &sums[1]["host_device_per_rhs"];
+    for key in ["bytes_up", "bytes_down", "submissions"] {
+        assert!(traffic[key].as_f64().unwrap() > 0.0, "{key}: {traffic}");
+    }
     for key in [
         "mean_speed_norm",
         "min_speed_norm",
