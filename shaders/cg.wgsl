@@ -74,6 +74,17 @@ fn reduce(lid: u32) -> real {
     return partial[0];
 }
 
+// r·r, summed by the workgroup (thread 0 gets it).
+fn residual_squared(lid: u32) -> real {
+    var acc = real(0.0);
+    for (var i = lid; i < params.n; i += WG) {
+        let ri = load_r(i);
+        acc += dot(ri, ri);
+    }
+    partial[lid] = acc;
+    return reduce(lid);
+}
+
 // r = b − A x (A x already in ap), p = r.
 @compute @workgroup_size(256)
 fn start(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -88,13 +99,7 @@ fn start(@builtin(global_invocation_id) gid: vec3<u32>) {
 // rr = r·r of the starting residual; stopped at once if |r| ≤ target.
 @compute @workgroup_size(256)
 fn start_norm(@builtin(local_invocation_id) lid: vec3<u32>) {
-    var acc = real(0.0);
-    for (var i = lid.x; i < params.n; i += WG) {
-        let ri = load_r(i);
-        acc += dot(ri, ri);
-    }
-    partial[lid.x] = acc;
-    let total = reduce(lid.x);
+    let total = residual_squared(lid.x);
     if lid.x == 0u {
         s[0] = total;
         s[4] = 0.0;
@@ -139,13 +144,7 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
 // The new r·r: one more iteration made; stop if |r| ≤ target, else β = rr_new / rr.
 @compute @workgroup_size(256)
 fn residual(@builtin(local_invocation_id) lid: vec3<u32>) {
-    var acc = real(0.0);
-    for (var i = lid.x; i < params.n; i += WG) {
-        let ri = load_r(i);
-        acc += dot(ri, ri);
-    }
-    partial[lid.x] = acc;
-    let total = reduce(lid.x);
+    let total = residual_squared(lid.x);
     if lid.x == 0u && s[3] == 0.0 {
         s[4] += 1.0;
         if sqrt(total) <= s[2] {

@@ -9,7 +9,7 @@
 use glam::DVec3;
 
 use super::point_sums::{PointSums, SOURCES_PER_DISPATCH};
-use super::{Bindable, GpuDevice, Precision};
+use super::{GpuDevice, Precision};
 use crate::error::{Error, Result};
 
 pub const SOURCE: &str = include_str!("../../../shaders/cg.wgsl");
@@ -109,45 +109,17 @@ impl DeviceCg {
         })
     }
 
-    /// Solve A x = b (A: the point sums among `points` at ε = `epsilon`, scaled by `scale`)
-    /// from the starting `x` until |b − A x| ≤ tolerance·|b|, as the host's
-    /// `conjugate_gradients` does; `batch` iterations are encoded per submission. Returns
-    /// the iterations made, or None when the points are too many for one dispatch of the
-    /// sums (the caller then iterates on the host).
-    #[allow(clippy::too_many_arguments)]
-    pub fn solve(
-        &self,
-        dev: &GpuDevice,
-        sums: &PointSums,
-        points: &[DVec3],
-        epsilon: f64,
-        scale: f64,
-        b: &[DVec3],
-        x: &mut [DVec3],
-        tolerance: f64,
-        max_iterations: usize,
-        batch: usize,
-    ) -> Option<Result<usize>> {
-        let n = b.len();
-        if n == 0 || n > SOURCES_PER_DISPATCH || points.len() != n || x.len() != n {
-            return None;
-        }
-        Some(self.run(
-            dev,
-            sums,
-            points,
-            epsilon,
-            scale,
-            b,
-            x,
-            tolerance,
-            max_iterations,
-            batch,
-        ))
+    /// Whether a solve of `n` unknowns fits (the sums of one product in one dispatch).
+    pub fn fits(n: usize) -> bool {
+        (1..=SOURCES_PER_DISPATCH).contains(&n)
     }
 
+    /// Solve A x = b (A: the point sums among `points` at ε = `epsilon`, scaled by `scale`;
+    /// as many points as unknowns, [`DeviceCg::fits`]) from the starting `x` until
+    /// |b − A x| ≤ tolerance·|b|, as the host's `conjugate_gradients` does; `batch`
+    /// iterations are encoded per submission. Returns the iterations made.
     #[allow(clippy::too_many_arguments)]
-    fn run(
+    pub fn solve(
         &self,
         dev: &GpuDevice,
         sums: &PointSums,
@@ -164,6 +136,7 @@ impl DeviceCg {
             return Err(Error::Gpu("the GPU device is lost".into()));
         }
         let n = b.len();
+        assert!(Self::fits(n) && points.len() == n && x.len() == n);
         let bnorm = b.iter().map(|v| v.length_squared()).sum::<f64>().sqrt();
         if bnorm == 0.0 {
             x.iter_mut().for_each(|v| *v = DVec3::ZERO);
@@ -198,41 +171,19 @@ impl DeviceCg {
             epsilon * epsilon,
             scale,
         ));
-        let group = |entries: &[&dyn Bindable], layout: &wgpu::BindGroupLayout| {
-            let entries: Vec<wgpu::BindGroupEntry> = entries
-                .iter()
-                .enumerate()
-                .map(|(k, e)| {
-                    let (buffer, size) = e.binding();
-                    wgpu::BindGroupEntry {
-                        binding: k as u32,
-                        resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                            buffer,
-                            offset: 0,
-                            size: std::num::NonZeroU64::new(size),
-                        }),
-                    }
-                })
-                .collect();
-            dev.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: None,
-                layout,
-                entries: &entries,
-            })
-        };
         let sums_layout = sums.pipeline().get_bind_group_layout(0);
         // A x into ap (the start), A p into ap (each iteration).
-        let ax = group(
+        let ax = dev.bind_group(
+            &sums_layout,
             &[&sums_ubuf, &positions, &positions, &xbuf, &apbuf],
-            &sums_layout,
         );
-        let apg = group(
+        let apg = dev.bind_group(
+            &sums_layout,
             &[&sums_ubuf, &positions, &positions, &pbuf, &apbuf],
-            &sums_layout,
         );
-        let cg = group(
-            &[&cg_ubuf, &bbuf, &xbuf, &rbuf, &pbuf, &apbuf, &sbuf],
+        let cg = dev.bind_group(
             &self.layout,
+            &[&cg_ubuf, &bbuf, &xbuf, &rbuf, &pbuf, &apbuf, &sbuf],
         );
         let sums_groups = (n as u32).div_ceil(WG_SUMS);
         let vec_groups = (n as u32).div_ceil(WG);

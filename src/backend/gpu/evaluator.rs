@@ -161,6 +161,9 @@ impl Evaluator for GpuEvaluator {
             return None;
         }
         let cg = self.cg.as_ref()?;
+        if !DeviceCg::fits(b.len()) {
+            return None;
+        }
         let batch = self.cg_batch.load(Ordering::Relaxed);
         match cg.solve(
             &self.device,
@@ -173,7 +176,7 @@ impl Evaluator for GpuEvaluator {
             tolerance,
             max_iterations,
             batch,
-        )? {
+        ) {
             Ok(n) => {
                 self.cg_batch.store(n + 1, Ordering::Relaxed);
                 Some(Ok(n))

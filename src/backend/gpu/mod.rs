@@ -495,29 +495,7 @@ impl GpuDevice {
         let layout = pipeline.get_bind_group_layout(0);
         let groups: Vec<(wgpu::BindGroup, (u32, u32))> = passes
             .iter()
-            .map(|(buffers, workgroups)| {
-                let entries: Vec<wgpu::BindGroupEntry> = buffers
-                    .iter()
-                    .enumerate()
-                    .map(|(k, b)| {
-                        let (buffer, size) = b.binding();
-                        wgpu::BindGroupEntry {
-                            binding: k as u32,
-                            resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
-                                buffer,
-                                offset: 0,
-                                size: std::num::NonZeroU64::new(size),
-                            }),
-                        }
-                    })
-                    .collect();
-                let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: None,
-                    layout: &layout,
-                    entries: &entries,
-                });
-                (group, *workgroups)
-            })
+            .map(|(buffers, workgroups)| (self.bind_group(&layout, buffers), *workgroups))
             .collect();
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
@@ -533,6 +511,34 @@ impl GpuDevice {
         }
         let mut data = self.submit_and_read(enc, &[(out.buffer(), out_size)])?;
         Ok(data.pop().expect("one read-back"))
+    }
+
+    /// A bind group of `layout` with `buffers` bound in order (each at its size in use).
+    pub fn bind_group(
+        &self,
+        layout: &wgpu::BindGroupLayout,
+        buffers: &[&dyn Bindable],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(k, b)| {
+                let (buffer, size) = b.binding();
+                wgpu::BindGroupEntry {
+                    binding: k as u32,
+                    resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                        buffer,
+                        offset: 0,
+                        size: std::num::NonZeroU64::new(size),
+                    }),
+                }
+            })
+            .collect();
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout,
+            entries: &entries,
+        })
     }
 
     /// Submit `enc` (one submission), after copying the first `size` bytes of each buffer in
