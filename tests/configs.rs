@@ -1,6 +1,8 @@
 //! The shipped configs load; configs/paper.toml states exactly the built-in defaults except the
 //! reading of the paper's equation (13), which the paper's configs take as printed.
 
+mod common;
+
 use std::path::PathBuf;
 use swimnet::config::{Config, LoadedConfig};
 use swimnet::solve::AnchorFlow;
@@ -133,4 +135,38 @@ fn paper_cases_differ_only_in_the_network_law() {
             "{name} changes more than the network law"
         );
     }
+}
+
+/// `swimnet info CONFIG` says what a run of the config will hold before anything is built:
+/// the lattice's node and anchor counts (10⁵ nodes: 102 400 and 6 300, the boundary of
+/// 32 × 32 faces on 100 layers), the anchor solve each kind of machine takes, and the
+/// memory estimate (the bench's); a missing file is refused with its name.
+#[test]
+fn info_reports_what_a_config_will_hold() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let cfg = dir.join("lattice_1e5.toml");
+    let o = common::swimnet(&["info", cfg.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = &v["run"];
+    assert_eq!(r["network_nodes"].as_f64(), Some(102_400.0));
+    assert_eq!(r["anchors"].as_f64(), Some(6_300.0));
+    assert_eq!(r["anchor_solver_on_cpu_or_software_gpu"], "iterative");
+    assert_eq!(r["anchor_solver_on_hardware_f64_gpu"], "iterative");
+    let loaded = LoadedConfig::from_file(&cfg).unwrap();
+    let expected = swimnet::sim::resources::Sizes::from_config(&loaded.config).bytes();
+    assert_eq!(r["memory_estimate_bytes"].as_f64(), Some(expected));
+    // The paper's lattice: dense on either machine (264 anchors).
+    let o = common::swimnet(&["info", dir.join("E0.toml").to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["run"]["anchors"].as_f64(), Some(264.0));
+    assert_eq!(v["run"]["anchor_solver_on_hardware_f64_gpu"], "dense");
+    // Without a config: no run report.
+    let o = common::swimnet(&["info", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["run"].is_null());
+    let o = common::swimnet(&["info", "no_such_config.toml"]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("no_such_config.toml"), "{e}");
 }

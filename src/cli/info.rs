@@ -1,18 +1,54 @@
 use swimnet::backend::gpu::{adapters, choose, Choice};
 
+use swimnet::config::LoadedConfig;
+use swimnet::sim::resources::{available_bytes, Sizes};
+
 #[derive(clap::Args, Debug)]
 pub struct Args {
+    /// A TOML config: also say what a run of it will hold (sizes, the anchor solve, the
+    /// memory estimated before anything is allocated) against the memory available.
+    pub config: Option<std::path::PathBuf>,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
 }
 
+fn solver(dense: bool) -> &'static str {
+    if dense {
+        "dense"
+    } else {
+        "iterative"
+    }
+}
+
+/// What a run of a config will hold, from the config alone.
+fn config_report(cfg: &LoadedConfig) -> serde_json::Value {
+    let sizes = Sizes::from_config(&cfg.config);
+    let choice = cfg.config.run.coupling.anchor_solver;
+    let anchors = sizes.anchors as usize;
+    serde_json::json!({
+        "config": cfg.source,
+        "swimmer_nodes": sizes.swimmer_nodes,
+        "network_nodes": sizes.network_nodes,
+        "links": sizes.links,
+        "anchors": sizes.anchors,
+        "anchor_solver_on_cpu_or_software_gpu": solver(choice.is_dense(anchors)),
+        "anchor_solver_on_hardware_f64_gpu": solver(choice.is_dense_with(anchors, true)),
+        "memory_estimate_bytes": sizes.bytes(),
+        "memory_available_bytes": available_bytes(),
+    })
+}
+
 pub fn run(a: Args) -> swimnet::Result<()> {
+    let report = match &a.config {
+        Some(path) => Some(config_report(&LoadedConfig::load(Some(path))?)),
+        None => None,
+    };
     let all: Vec<_> = adapters().into_iter().map(|(_, s)| s).collect();
     let auto = choose(Choice::Hardware).map(|(_, s)| s.name);
     let gpu = choose(Choice::Any).map(|(_, s)| s.name);
     if a.json {
-        let v = serde_json::json!({ "adapters": all, "auto": auto, "gpu": gpu, "cpu_threads": rayon::current_num_threads(), "cpu_point_sums": swimnet::kernel::sums::simd_path() });
+        let v = serde_json::json!({ "adapters": all, "auto": auto, "gpu": gpu, "cpu_threads": rayon::current_num_threads(), "cpu_point_sums": swimnet::kernel::sums::simd_path(), "run": report });
         outln!("{v}");
         return Ok(());
     }
@@ -44,5 +80,28 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         rayon::current_num_threads(),
         swimnet::kernel::sums::simd_path()
     );
+    if let Some(r) = report {
+        let gib = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN) / 1024f64.powi(3);
+        let count = |k: &str| r[k].as_f64().unwrap_or(0.0);
+        outln!(
+            "{}: {:.0} swimmer nodes, {:.0} network nodes, at most {:.0} links, {:.0} anchors (anchor solve: {} on the CPU or a software GPU, {} on a hardware f64 GPU)",
+            r["config"].as_str().unwrap_or(""),
+            count("swimmer_nodes"),
+            count("network_nodes"),
+            count("links"),
+            count("anchors"),
+            r["anchor_solver_on_cpu_or_software_gpu"].as_str().unwrap_or(""),
+            r["anchor_solver_on_hardware_f64_gpu"].as_str().unwrap_or("")
+        );
+        let available = if r["memory_available_bytes"].is_null() {
+            "unknown".to_string()
+        } else {
+            format!("{:.2} GiB", gib(&r["memory_available_bytes"]))
+        };
+        outln!(
+            "  memory: about {:.2} GiB at its peak (estimated before allocating; dense anchor factors counted where the CPU rule takes them); available: {available}",
+            gib(&r["memory_estimate_bytes"])
+        );
+    }
     Ok(())
 }
