@@ -141,7 +141,11 @@ mod tests {
             rhs_per_motor_rotation: Some(80.0 / 17.0),
             rows: 51,
             wall_seconds: 3.5,
-            host_device_per_rhs: None,
+            host_device_per_rhs: Some(HostDevice {
+                bytes_up: 2.5e5,
+                bytes_down: 6.0e4,
+                submissions: 8.5,
+            }),
         };
         let text = s.to_json();
         let back: Summary = serde_json::from_str(&text).unwrap();
@@ -156,6 +160,6 @@ mod tests {
         let mut sorted = keys.clone();
         sorted.sort();
         assert_eq!(keys, sorted);
-        assert_eq!(keys.len(), 31);
+        assert_eq!(keys.len(), 32);
     }
 }
