@@ -332,12 +332,14 @@ fn host_device_traffic_is_counted() {
             Precision::F64 => 8,
         };
         let pad = |b: u64| b.div_ceil(16) * 16;
-        for (n, m) in [(700usize, 900usize), (5, 3)] {
-            let targets = random_points(n, 7, 3.0);
-            let sources = random_points(m, 8, 3.0);
+        // Other seeds for each size: points drawn from one seed would be the beginning of
+        // an earlier upload and found on the device (what the known sums rely on).
+        for (n, m, seed) in [(700usize, 900usize, 7), (5, 3, 70)] {
+            let targets = random_points(n, seed, 3.0);
+            let sources = random_points(m, seed + 1, 3.0);
             let mut a = vec![DVec3::ZERO; n];
             let (n64, m64) = (n as u64, m as u64);
-            for (call, seed) in [(0, 9), (1, 10)] {
+            for (call, seed) in [(0, seed + 2), (1, seed + 3)] {
                 let forces = random_points(m, seed, 50.0);
                 let before = g.transfers().unwrap();
                 g.point_velocities(&targets, &sources, &forces, 0.05, 1.0, &mut a);
@@ -360,9 +362,10 @@ fn host_device_traffic_is_counted() {
     }
 }
 
-/// Positions kept on the device are used again only for exactly the same bytes: a source
-/// moved by one ulp is uploaded anew, and positions asked for again after more distinct
-/// arrays than the device keeps still give the CPU's sums.
+/// Positions kept on the device are used again only for exactly the same bytes (or the
+/// beginning of a longer upload): a source moved by one ulp is uploaded anew, positions asked
+/// for again after more distinct arrays than the device keeps still give the CPU's sums, and
+/// sources that begin the targets' upload are found there.
 #[test]
 fn kept_positions_are_reused_only_when_equal() {
     let p = Precision::F64;
@@ -395,6 +398,18 @@ fn kept_positions_are_reused_only_when_equal() {
     }
     check(&targets, &sources, "the first again");
     check(&targets, &moved, "the moved one again");
+    // Sources that are the beginning of the targets' upload are found there: only the
+    // forces and the parameters go up, and the sums are still right.
+    let head = &targets[..n / 2];
+    let part_forces = &forces[..n / 2];
+    let mut a = vec![DVec3::ZERO; n];
+    let mut b = vec![DVec3::ZERO; n];
+    let before = g.transfers().unwrap();
+    g.point_velocities(&targets, head, part_forces, 0.05, 1.0, &mut a);
+    let d = g.transfers().unwrap() - before;
+    cpu.point_velocities(&targets, head, part_forces, 0.05, 1.0, &mut b);
+    assert!(worst(&a, &b) <= tolerance(p));
+    assert_eq!(d.bytes_up, pad(4 * (n / 2) as u64 * 8) + pad(16 + 16));
 }
 
 /// A simulation of a small lattice with the coarse swimmer a spacing and a half inside it, on

@@ -216,18 +216,24 @@ impl CoupledSystem {
     /// The velocities of the known node forces g + f_R at the swimmer's nodes and at the
     /// anchors — and at the free nodes too when f_A's flow does not reach them, since their
     /// point sum is then known already — in one call (each target's sum is the same as in a
-    /// call of its own; on a GPU the node positions and forces cross the bus once).
+    /// call of its own). Fused, the targets are every node in the sources' order, then the
+    /// swimmer's nodes: on a GPU the sources' positions are then the beginning of the
+    /// targets' buffer and the node positions cross the bus once.
     fn known_velocities(&self, sc: &mut Scratch, eval: &dyn Evaluator) {
         let (mu, eps_n) = (self.model.viscosity, self.node_epsilon);
         let ns = self.model.nodes().len();
         let na = self.anchors.len();
-        sc.known_targets.clear();
-        sc.known_targets
-            .extend_from_slice(&self.model.surface.mesh.nodes);
-        sc.known_targets.extend_from_slice(&sc.anchors_sw);
+        let n = sc.pos_sw.len();
         let fused = !self.anchor_flow.reaches_free_nodes();
+        sc.known_targets.clear();
         if fused {
-            sc.known_targets.extend_from_slice(&sc.free_pos);
+            sc.known_targets.extend_from_slice(&sc.pos_sw);
+            sc.known_targets
+                .extend_from_slice(&self.model.surface.mesh.nodes);
+        } else {
+            sc.known_targets
+                .extend_from_slice(&self.model.surface.mesh.nodes);
+            sc.known_targets.extend_from_slice(&sc.anchors_sw);
         }
         sc.known_u.resize(sc.known_targets.len(), DVec3::ZERO);
         eval.point_velocities(
@@ -239,12 +245,16 @@ impl CoupledSystem {
             &mut sc.known_u,
         );
         sc.u0_swimmer.clear();
-        sc.u0_swimmer.extend_from_slice(&sc.known_u[..ns]);
         sc.u0_anchor.clear();
-        sc.u0_anchor.extend_from_slice(&sc.known_u[ns..ns + na]);
         if fused {
+            sc.u0_swimmer.extend_from_slice(&sc.known_u[n..]);
+            sc.u0_anchor
+                .extend(self.anchors.iter().map(|&a| sc.known_u[a]));
             sc.point_u.clear();
-            sc.point_u.extend_from_slice(&sc.known_u[ns + na..]);
+            sc.point_u.extend(sc.free.iter().map(|&k| sc.known_u[k]));
+        } else {
+            sc.u0_swimmer.extend_from_slice(&sc.known_u[..ns]);
+            sc.u0_anchor.extend_from_slice(&sc.known_u[ns..ns + na]);
         }
         sc.u_bg.resize(ns, DVec3::ZERO);
         sc.u_a.resize(ns, DVec3::ZERO);

@@ -208,14 +208,14 @@ struct Resident {
     used: u64,
 }
 
-/// Something a kernel binds: a buffer and the size of it in use.
+/// Something a kernel binds: a buffer, the offset and the size of the part in use.
 pub trait Bindable {
-    fn binding(&self) -> (&wgpu::Buffer, u64);
+    fn binding(&self) -> (&wgpu::Buffer, u64, u64);
 }
 
 impl Bindable for Slot<'_> {
-    fn binding(&self) -> (&wgpu::Buffer, u64) {
-        (self.buffer(), self.size)
+    fn binding(&self) -> (&wgpu::Buffer, u64, u64) {
+        (self.buffer(), 0, self.size)
     }
 }
 
@@ -226,12 +226,29 @@ pub type Pass<'a, 'b> = (&'a [&'b dyn Bindable], (u32, u32));
 /// while the same bytes keep being asked for ([`GpuDevice::resident`]).
 pub struct Kept {
     buffer: wgpu::Buffer,
+    offset: u64,
     pub size: u64,
 }
 
+impl Kept {
+    /// `size` bytes of it from `offset` (a multiple of the device's storage offset
+    /// alignment, which the caller keeps).
+    pub fn part(&self, offset: u64, size: u64) -> Kept {
+        assert!(
+            offset + size <= self.offset + self.size,
+            "a part inside the buffer"
+        );
+        Kept {
+            buffer: self.buffer.clone(),
+            offset: self.offset + offset,
+            size,
+        }
+    }
+}
+
 impl Bindable for Kept {
-    fn binding(&self) -> (&wgpu::Buffer, u64) {
-        (&self.buffer, self.size)
+    fn binding(&self) -> (&wgpu::Buffer, u64, u64) {
+        (&self.buffer, self.offset, self.size)
     }
 }
 
@@ -361,9 +378,10 @@ impl GpuDevice {
 
     /// A read-only storage buffer holding `bytes` (padded with zeros to a multiple of 16),
     /// uploaded only if these exact bytes are not already on the device from an earlier
-    /// call: positions that several sums of one evaluation share (the nodes, the anchors,
-    /// the swimmer's nodes and its far-rule points) cross the bus once. Recognised by
-    /// comparing the bytes with a host copy, so it is exact; a new buffer per upload (never
+    /// call, alone or as the beginning of a longer upload: positions that several sums of
+    /// one evaluation share (the nodes, the anchors, the swimmer's nodes and its far-rule
+    /// points) cross the bus once. Recognised by comparing the bytes with a host copy, so
+    /// it is exact; a new buffer per upload (never
     /// one that a handle taken earlier may still bind), the least recently used dropped
     /// beyond [`RESIDENT_ENTRIES`] or [`RESIDENT_BYTES`].
     pub fn resident(&self, bytes: &[u8]) -> Kept {
@@ -373,11 +391,17 @@ impl GpuDevice {
         let mut guard = self.resident.lock().unwrap_or_else(|e| e.into_inner());
         let (clock, kept) = &mut *guard;
         *clock += 1;
-        if let Some(r) = kept.iter_mut().find(|r| r.bytes == padded) {
+        // The same bytes, or the beginning of a longer upload (the nodes as sources are
+        // the beginning of the targets of the known sums).
+        if let Some(r) = kept
+            .iter_mut()
+            .find(|r| r.bytes == padded || r.bytes.get(..bytes.len()) == Some(bytes))
+        {
             r.used = *clock;
             return Kept {
                 buffer: r.buffer.clone(),
-                size,
+                offset: 0,
+                size: size.min(r.bytes.len() as u64),
             };
         }
         let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -403,7 +427,11 @@ impl GpuDevice {
                 .expect("not empty");
             kept.swap_remove(oldest);
         }
-        Kept { buffer, size }
+        Kept {
+            buffer,
+            offset: 0,
+            size,
+        }
     }
 
     /// The traffic so far.
@@ -523,12 +551,12 @@ impl GpuDevice {
             .iter()
             .enumerate()
             .map(|(k, b)| {
-                let (buffer, size) = b.binding();
+                let (buffer, offset, size) = b.binding();
                 wgpu::BindGroupEntry {
                     binding: k as u32,
                     resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
                         buffer,
-                        offset: 0,
+                        offset,
                         size: std::num::NonZeroU64::new(size),
                     }),
                 }

@@ -70,7 +70,9 @@ impl PointSums {
         }
         let p = dev.precision;
         let max = dev.max_binding() as usize;
-        let src_chunk = (max / (4 * p.size())).clamp(WG, SOURCES_PER_DISPATCH);
+        // A multiple of the tile, so that every chunk's part of the positions' buffer starts
+        // at an offset the device can bind (64 points: 1 or 2 KiB).
+        let src_chunk = (max / (4 * p.size())).clamp(WG, SOURCES_PER_DISPATCH) / WG * WG;
         let tgt_chunk = (max / (4 * p.size()))
             .min(dev.limits.max_compute_workgroups_per_dimension as usize * WG)
             .max(WG);
@@ -88,9 +90,13 @@ impl PointSums {
                 .step_by(src_chunk)
                 .map(|s0| (s0, (s0 + src_chunk).min(sources.len())))
                 .collect();
+            // All the sources' positions at once (they may be the beginning of the targets'
+            // buffer), each chunk binding its part (offsets of 32 768 points: aligned).
+            let yall = dev.resident(&packed(sources));
+            let stride = (4 * p.size()) as u64;
             let mut held = Vec::with_capacity(chunks.len());
             for (k, &(s0, s1)) in chunks.iter().enumerate() {
-                let ybuf = dev.resident(&packed(&sources[s0..s1]));
+                let ybuf = yall.part(s0 as u64 * stride, (s1 - s0) as u64 * stride);
                 let fbuf = dev.storage(&packed(&forces[s0..s1]));
                 let ubuf = dev.uniform(&point_params(
                     p,
