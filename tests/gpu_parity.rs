@@ -532,7 +532,6 @@ fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
             let na = g.dynamics.system.anchors.len() as u64;
             let model = &g.dynamics.system.model;
             let ns = model.nodes().len() as u64;
-            let far = model.surface.far_points.len() as u64 * 7;
             eprintln!("  moved state: {s} sweeps, {solves} anchor solves, {cg_iterations} CG iterations, {d:?}");
             // (one more where f_A's flow reaches the free nodes: their point sum then waits
             // for f_A).
@@ -559,9 +558,10 @@ fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
             // Network-sized: the targets (swimmer nodes, anchors, free nodes), source
             // positions, forces, then the free nodes for the surface sum, once (and the
             // free nodes' point sum again where f_A's flow reaches them);
-            // swimmer-sized per sum: far-rule forces, anchor vectors; 64 bytes of parameters.
+            // swimmer-sized per sum: the nodal density (the far-rule forces are made on the
+            // device), anchor vectors; 64 bytes of parameters.
             let once = 4 * sz * (ns + 5 * n);
-            let per_sum = 4 * sz * (far + 2 * na) + 64;
+            let per_sum = 4 * sz * (ns + 2 * na) + 64;
             let bound = once + d.submissions * per_sum;
             assert!(
                 d.bytes_up <= bound,

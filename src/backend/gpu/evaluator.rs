@@ -15,17 +15,18 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use super::block::Block;
 use super::cg::DeviceCg;
-use super::point_sums::PointSums;
+use super::point_sums::{FarForces, Forces, PointSums};
 use super::{GpuDevice, Precision};
 use crate::backend::cpu::CpuEvaluator;
 use crate::backend::{Evaluator, Targets};
 use crate::error::Result;
 use crate::kernel::cortez2005::{apply, prefactor};
-use crate::surface::{Scratch, Surface};
+use crate::surface::{far_shapes, Scratch, Surface};
 
 pub struct GpuEvaluator {
     pub device: GpuDevice,
     point_sums: PointSums,
+    far_forces: FarForces,
     block: Block,
     /// Conjugate gradients on the device (f64 devices).
     cg: Option<DeviceCg>,
@@ -39,6 +40,7 @@ impl GpuEvaluator {
     pub fn new(device: GpuDevice) -> Self {
         GpuEvaluator {
             point_sums: PointSums::new(&device),
+            far_forces: FarForces::new(&device),
             block: Block::new(&device),
             cg: DeviceCg::new(&device),
             cg_batch: AtomicUsize::new(8),
@@ -63,6 +65,8 @@ impl GpuEvaluator {
         }
     }
 
+    /// The far rule of every element at every target, on the device: the nodal density goes
+    /// up, the far-rule forces are made there (shaders/far_forces.wgsl).
     fn surface_far(
         &self,
         targets: &[DVec3],
@@ -71,19 +75,20 @@ impl GpuEvaluator {
         epsilon: f64,
         viscosity: f64,
         out: &mut [DVec3],
-    ) -> Result<Vec<[DVec3; 7]>> {
-        // The far-rule points and their forces are already contiguous: no copies.
-        let far = surface.all_far_forces(density);
+    ) -> Result<()> {
         self.point_sums.run(
             &self.device,
             targets,
             surface.far_points.as_flattened(),
-            far.as_flattened(),
+            Forces::FarRule {
+                expand: &self.far_forces,
+                surface,
+                density,
+            },
             epsilon,
             prefactor(viscosity),
             out,
-        )?;
-        Ok(far)
+        )
     }
 }
 
@@ -130,7 +135,7 @@ impl Evaluator for GpuEvaluator {
                 &self.device,
                 targets,
                 sources,
-                forces,
+                Forces::Host(forces),
                 epsilon,
                 prefactor(viscosity),
                 out,
@@ -203,17 +208,18 @@ impl Evaluator for GpuEvaluator {
                 .cpu
                 .surface_velocities(targets, surface, density, epsilon, viscosity, out);
         }
-        let far = match self.surface_far(targets, surface, density, epsilon, viscosity, out) {
-            Ok(f) => f,
+        match self.surface_far(targets, surface, density, epsilon, viscosity, out) {
+            Ok(()) => {}
             Err(e) => {
                 self.fail("surface sums", e);
                 return self
                     .cpu
                     .surface_velocities(targets, surface, density, epsilon, viscosity, out);
             }
-        };
+        }
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
+        let shapes = far_shapes();
         // Only targets inside the surface's near bound have near elements (one distance
         // for every other target, as on the CPU path).
         out.par_iter_mut().zip(targets.par_iter()).for_each_init(
@@ -228,7 +234,8 @@ impl Evaluator for GpuEvaluator {
                     let el = &surface.mesh.elements[e];
                     let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);
                     corr += surface.element_velocity(x, e, &d, eps2, scratch);
-                    for (p, f) in surface.far_points[e].iter().zip(&far[e]) {
+                    let far = surface.far_forces(e, &d, &shapes);
+                    for (p, f) in surface.far_points[e].iter().zip(&far) {
                         corr -= apply(x - *p, *f, eps2);
                     }
                 }

@@ -219,8 +219,26 @@ impl Bindable for Slot<'_> {
     }
 }
 
-/// One dispatch: the buffers bound in order and the workgroups.
-pub type Pass<'a, 'b> = (&'a [&'b dyn Bindable], (u32, u32));
+/// One dispatch: the kernel, the buffers bound in order and the workgroups.
+pub type Pass<'a, 'b> = (
+    &'a wgpu::ComputePipeline,
+    &'a [&'b dyn Bindable],
+    (u32, u32),
+);
+
+/// A part of a pool buffer (from `offset`, `size` bytes; the offset a multiple of the
+/// device's storage offset alignment, which the caller keeps).
+pub struct SlotPart<'a> {
+    pub slot: &'a Slot<'a>,
+    pub offset: u64,
+    pub size: u64,
+}
+
+impl Bindable for SlotPart<'_> {
+    fn binding(&self) -> (&wgpu::Buffer, u64, u64) {
+        (self.slot.buffer(), self.offset, self.size)
+    }
+}
 
 /// A read-only storage buffer whose contents were uploaded once and are kept on the device
 /// while the same bytes keep being asked for ([`GpuDevice::resident`]).
@@ -505,25 +523,21 @@ impl GpuDevice {
         out: &Slot,
         out_size: u64,
     ) -> Result<Vec<u8>> {
-        self.run_passes(pipeline, &[(buffers, workgroups)], out, out_size)
+        self.run_passes(&[(pipeline, buffers, workgroups)], out, out_size)
     }
 
-    /// Several dispatches of `pipeline`, in order, each with its own bindings, in one
-    /// submission; then `out_size` bytes of `out` read back.
-    pub fn run_passes(
-        &self,
-        pipeline: &wgpu::ComputePipeline,
-        passes: &[Pass],
-        out: &Slot,
-        out_size: u64,
-    ) -> Result<Vec<u8>> {
+    /// Several dispatches, in order, each with its kernel and bindings, in one submission;
+    /// then `out_size` bytes of `out` read back.
+    pub fn run_passes(&self, passes: &[Pass], out: &Slot, out_size: u64) -> Result<Vec<u8>> {
         if self.is_lost() {
             return Err(Error::Gpu("the GPU device is lost".into()));
         }
-        let layout = pipeline.get_bind_group_layout(0);
-        let groups: Vec<(wgpu::BindGroup, (u32, u32))> = passes
+        let groups: Vec<(&wgpu::ComputePipeline, wgpu::BindGroup, (u32, u32))> = passes
             .iter()
-            .map(|(buffers, workgroups)| (self.bind_group(&layout, buffers), *workgroups))
+            .map(|(pipeline, buffers, workgroups)| {
+                let layout = pipeline.get_bind_group_layout(0);
+                (*pipeline, self.bind_group(&layout, buffers), *workgroups)
+            })
             .collect();
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
@@ -531,8 +545,8 @@ impl GpuDevice {
                 label: None,
                 timestamp_writes: None,
             });
-            pass.set_pipeline(pipeline);
-            for (group, workgroups) in &groups {
+            for (pipeline, group, workgroups) in &groups {
+                pass.set_pipeline(pipeline);
                 pass.set_bind_group(0, group, &[]);
                 pass.dispatch_workgroups(workgroups.0, workgroups.1, 1);
             }

@@ -4,8 +4,9 @@
 
 use glam::DVec3;
 
-use super::{Bindable, GpuDevice, Pass, Precision};
+use super::{Bindable, GpuDevice, Kept, Pass, Precision, Slot, SlotPart};
 use crate::error::Result;
+use crate::surface::{far_shapes, Surface};
 
 pub const SOURCE: &str = include_str!("../../../shaders/point_sums.wgsl");
 const WG: usize = 64;
@@ -39,6 +40,95 @@ pub struct PointSums {
     pipeline: wgpu::ComputePipeline,
 }
 
+pub const FAR_SOURCE: &str = include_str!("../../../shaders/far_forces.wgsl");
+
+/// Where the forces of a point sum come from.
+#[derive(Clone, Copy)]
+pub enum Forces<'a> {
+    /// From the host, uploaded at each call.
+    Host(&'a [DVec3]),
+    /// The far rule's point forces of a nodal `density` on `surface`, made on the device
+    /// (shaders/far_forces.wgsl) from the density: the sources must be the surface's
+    /// far-rule points.
+    FarRule {
+        expand: &'a FarForces,
+        surface: &'a Surface,
+        density: &'a [DVec3],
+    },
+}
+
+/// The kernel that makes far-rule forces from a nodal density.
+pub struct FarForces {
+    pipeline: wgpu::ComputePipeline,
+}
+
+/// One call's far-rule forces: the tables (kept on the device), the density, the output.
+pub struct PreparedFar<'a> {
+    pipeline: &'a wgpu::ComputePipeline,
+    params: Slot<'a>,
+    elements: Kept,
+    weights: Kept,
+    shapes: Kept,
+    density: Slot<'a>,
+    pub forces: Slot<'a>,
+    groups: u32,
+}
+
+impl PreparedFar<'_> {
+    fn bindings(&self) -> [&dyn Bindable; 6] {
+        [
+            &self.params,
+            &self.elements,
+            &self.weights,
+            &self.shapes,
+            &self.density,
+            &self.forces,
+        ]
+    }
+}
+
+impl FarForces {
+    pub fn new(dev: &GpuDevice) -> Self {
+        FarForces {
+            pipeline: dev.pipeline("far_forces", FAR_SOURCE),
+        }
+    }
+
+    /// The buffers of one expansion of `density` on `surface` (`bytes`: the forces' size).
+    fn prepare<'a>(
+        &'a self,
+        dev: &'a GpuDevice,
+        surface: &Surface,
+        density: &[DVec3],
+        bytes: u64,
+    ) -> PreparedFar<'a> {
+        let p = dev.precision;
+        let ne = surface.mesh.elements.len();
+        let elements: Vec<u32> = surface
+            .mesh
+            .elements
+            .iter()
+            .flat_map(|el| el.iter().map(|&n| n as u32))
+            .collect();
+        let weights: Vec<f64> = surface.far_weights.as_flattened().to_vec();
+        let shapes: Vec<f64> = far_shapes().as_flattened().to_vec();
+        let dens: Vec<f64> = density.iter().flat_map(|d| [d.x, d.y, d.z, 0.0]).collect();
+        let mut params = Vec::new();
+        params.extend_from_slice(&(ne as u32).to_le_bytes());
+        params.extend_from_slice(&[0u8; 12]);
+        PreparedFar {
+            pipeline: &self.pipeline,
+            params: dev.uniform(&params),
+            elements: dev.resident(bytemuck::cast_slice(&elements)),
+            weights: dev.resident(&p.bytes(&weights)),
+            shapes: dev.resident(&p.bytes(&shapes)),
+            density: dev.storage(&p.bytes(&dens)),
+            forces: dev.output(bytes),
+            groups: (7 * ne).div_ceil(WG) as u32,
+        }
+    }
+}
+
 impl PointSums {
     pub fn new(dev: &GpuDevice) -> Self {
         PointSums {
@@ -50,19 +140,27 @@ impl PointSums {
         &self.pipeline
     }
 
-    /// Velocities at `targets` (overwrites `out`), scaled by `scale` = 1/(8πμ).
+    /// Velocities at `targets` (overwrites `out`), scaled by `scale` = 1/(8πμ), of point
+    /// forces at `sources` given by `forces`.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &self,
         dev: &GpuDevice,
         targets: &[DVec3],
         sources: &[DVec3],
-        forces: &[DVec3],
+        forces: Forces,
         epsilon: f64,
         scale: f64,
         out: &mut [DVec3],
     ) -> Result<()> {
-        assert_eq!(sources.len(), forces.len(), "one force per source");
+        match forces {
+            Forces::Host(f) => assert_eq!(sources.len(), f.len(), "one force per source"),
+            Forces::FarRule { surface, .. } => assert_eq!(
+                sources.len(),
+                7 * surface.mesh.elements.len(),
+                "the far-rule points of the surface"
+            ),
+        }
         assert_eq!(targets.len(), out.len(), "one output per target");
         out.iter_mut().for_each(|u| *u = DVec3::ZERO);
         if targets.is_empty() || sources.is_empty() {
@@ -94,10 +192,43 @@ impl PointSums {
             // buffer), each chunk binding its part (offsets of 32 768 points: aligned).
             let yall = dev.resident(&packed(sources));
             let stride = (4 * p.size()) as u64;
+            // Far-rule forces: the density goes up, the forces are made on the device (in
+            // the first target chunk's submission; they stay for the later ones).
+            let far = match forces {
+                Forces::Host(_) => None,
+                Forces::FarRule {
+                    expand,
+                    surface,
+                    density,
+                } => Some(expand.prepare(dev, surface, density, sources.len() as u64 * stride)),
+            };
+            let mut host = Vec::with_capacity(chunks.len());
+            if let Forces::Host(f) = forces {
+                for &(s0, s1) in &chunks {
+                    host.push(dev.storage(&packed(&f[s0..s1])));
+                }
+            }
+            let fparts: Vec<Box<dyn Bindable + '_>> = chunks
+                .iter()
+                .enumerate()
+                .map(|(k, &(s0, s1))| -> Box<dyn Bindable + '_> {
+                    match &far {
+                        Some(prepared) => Box::new(SlotPart {
+                            slot: &prepared.forces,
+                            offset: s0 as u64 * stride,
+                            size: (s1 - s0) as u64 * stride,
+                        }),
+                        None => Box::new(SlotPart {
+                            slot: &host[k],
+                            offset: 0,
+                            size: host[k].size,
+                        }),
+                    }
+                })
+                .collect();
             let mut held = Vec::with_capacity(chunks.len());
             for (k, &(s0, s1)) in chunks.iter().enumerate() {
                 let ybuf = yall.part(s0 as u64 * stride, (s1 - s0) as u64 * stride);
-                let fbuf = dev.storage(&packed(&forces[s0..s1]));
                 let ubuf = dev.uniform(&point_params(
                     p,
                     (t1 - t0) as u32,
@@ -106,15 +237,25 @@ impl PointSums {
                     epsilon * epsilon,
                     scale,
                 ));
-                held.push((ubuf, ybuf, fbuf));
+                held.push((ubuf, ybuf));
             }
             let bindings: Vec<[&dyn Bindable; 5]> = held
                 .iter()
-                .map(|(u, y, f)| [u as &dyn Bindable, &tbuf, y, f, &obuf])
+                .zip(&fparts)
+                .map(|((u, y), f)| [u as &dyn Bindable, &tbuf, y, f.as_ref(), &obuf])
                 .collect();
             let groups = (t1 - t0).div_ceil(WG) as u32;
-            let passes: Vec<Pass> = bindings.iter().map(|b| (&b[..], (groups, 1))).collect();
-            let bytes = dev.run_passes(&self.pipeline, &passes, &obuf, out_size)?;
+            let mut passes: Vec<Pass> = Vec::with_capacity(bindings.len() + 1);
+            let expand_bindings: Option<[&dyn Bindable; 6]> = far.as_ref().map(|f| f.bindings());
+            if let (Some(b), Some(prepared), true) = (&expand_bindings, &far, t0 == 0) {
+                passes.push((prepared.pipeline, &b[..], (prepared.groups, 1)));
+            }
+            passes.extend(
+                bindings
+                    .iter()
+                    .map(|b| (&self.pipeline, &b[..], (groups, 1))),
+            );
+            let bytes = dev.run_passes(&passes, &obuf, out_size)?;
             let v = p.values(&bytes);
             for (k, u) in out[t0..t1].iter_mut().enumerate() {
                 *u = DVec3::new(v[4 * k], v[4 * k + 1], v[4 * k + 2]);
