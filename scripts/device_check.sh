@@ -16,7 +16,7 @@ cargo build --release --locked --all-targets > "$OUT/build.txt" 2>&1 || { tail -
 ./target/release/swimnet info --json > "$OUT/info.json" 2>&1
 ./target/release/swimnet info
 cargo test --release --locked --test gpu_parity -- --nocapture > "$OUT/parity.txt" 2>&1; echo "parity rc=$?" >> "$OUT/parity.txt"
-grep -E "test result|sums|block|cpu |skipped|panicked" "$OUT/parity.txt"
+grep -E "test result|sums|block|cpu |skipped|panicked|node velocities|moved state|anchors:" "$OUT/parity.txt"
 timeout 150 cargo bench --bench backends -- --warm-up-time 1 --measurement-time 2 > "$OUT/bench_backends.txt" 2>&1
 grep -E "time:|thrpt:|^point|^surface" "$OUT/bench_backends.txt" | head -60
 ./target/release/swimnet bench --backend cpu --json > "$OUT/bench_cpu.json" 2>&1; cat "$OUT/bench_cpu.json"
