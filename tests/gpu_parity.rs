@@ -536,6 +536,13 @@ fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
             // (one more where f_A's flow reaches the free nodes: their point sum then waits
             // for f_A).
             let extra = u64::from(flow == "all");
+            // New positions kept on the device per right-hand side: only those that moved.
+            // Printed reading: the known sums' targets (every node, then the swimmer's nodes;
+            // the sources are found inside), the anchors, the free nodes. Consistent reading:
+            // the node positions, the known sums' targets (swimmer nodes, anchors), the
+            // anchors, the free nodes. Never the swimmer's nodes, far-rule points or tables
+            // again (they were kept from the first evaluation).
+            assert_eq!(d.kept_uploads, 3 + extra, "{flow}, {solver}, {p}: {d:?}");
             let sums = 2 * s + 3 + extra;
             if solver == "dense" {
                 assert_eq!(d.submissions, sums, "{flow}, {solver}, {p}");

@@ -170,15 +170,18 @@ pub struct GpuDevice {
     bytes_up: std::sync::atomic::AtomicU64,
     bytes_down: std::sync::atomic::AtomicU64,
     submissions: std::sync::atomic::AtomicU64,
+    kept_uploads: std::sync::atomic::AtomicU64,
 }
 
 /// Host↔device traffic of a GPU evaluator: bytes written to the device (buffer uploads,
-/// padding included), bytes read back, command submissions.
+/// padding included), bytes read back, command submissions, and how many of the uploads were
+/// of positions kept on the device (a new array of them; each repeat is found instead).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Transfers {
     pub bytes_up: u64,
     pub bytes_down: u64,
     pub submissions: u64,
+    pub kept_uploads: u64,
 }
 
 impl std::ops::Sub for Transfers {
@@ -188,6 +191,7 @@ impl std::ops::Sub for Transfers {
             bytes_up: self.bytes_up - o.bytes_up,
             bytes_down: self.bytes_down - o.bytes_down,
             submissions: self.submissions - o.submissions,
+            kept_uploads: self.kept_uploads - o.kept_uploads,
         }
     }
 }
@@ -196,8 +200,12 @@ impl std::ops::Sub for Transfers {
 const POOL_BUFFERS: usize = 32;
 const POOL_BYTES: u64 = 512 << 20;
 
-/// Resident uploads kept at most, and their bytes (the least recently used go first).
-const RESIDENT_ENTRIES: usize = 8;
+/// Resident uploads kept at most, and their bytes (the least recently used go first). One
+/// right-hand side uses about ten (the node positions, the known sums' targets, the anchors,
+/// the free nodes, the swimmer's nodes and far-rule points, the element tables): with 8 the
+/// consistent reading evicted constant ones at every evaluation (tests/gpu_parity.rs counts
+/// the uploads).
+const RESIDENT_ENTRIES: usize = 16;
 const RESIDENT_BYTES: u64 = 1 << 30;
 
 /// An upload kept on the device: its bytes (padded), a host copy to recognise them by, and
@@ -347,6 +355,7 @@ impl GpuDevice {
             bytes_up: Default::default(),
             bytes_down: Default::default(),
             submissions: Default::default(),
+            kept_uploads: Default::default(),
         })
     }
 
@@ -430,6 +439,7 @@ impl GpuDevice {
         });
         self.queue.write_buffer(&buffer, 0, &padded);
         self.bytes_up.fetch_add(size, Ordering::Relaxed);
+        self.kept_uploads.fetch_add(1, Ordering::Relaxed);
         kept.push(Resident {
             bytes: padded,
             buffer: buffer.clone(),
@@ -458,6 +468,7 @@ impl GpuDevice {
             bytes_up: self.bytes_up.load(Ordering::Relaxed),
             bytes_down: self.bytes_down.load(Ordering::Relaxed),
             submissions: self.submissions.load(Ordering::Relaxed),
+            kept_uploads: self.kept_uploads.load(Ordering::Relaxed),
         }
     }
 
