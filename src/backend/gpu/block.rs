@@ -71,11 +71,7 @@ impl Block {
             .max(1);
         for t0 in (0..targets.len()).step_by(chunk) {
             let t1 = (t0 + chunk).min(targets.len());
-            let tv: Vec<f64> = targets[t0..t1]
-                .iter()
-                .flat_map(|x| [x.x, x.y, x.z, 0.0])
-                .collect();
-            let tbuf = dev.storage(&p.bytes(&tv));
+            let tbuf = dev.storage(&p.packed(&targets[t0..t1]));
             let out_size = ((t1 - t0) * row_bytes) as u64;
             let obuf = dev.output(out_size);
             let ubuf = dev.uniform(&params(

@@ -143,14 +143,10 @@ impl DeviceCg {
             return Ok(0);
         }
         let p = dev.precision;
-        let packed = |v: &[DVec3]| -> Vec<u8> {
-            let flat: Vec<f64> = v.iter().flat_map(|q| [q.x, q.y, q.z, 0.0]).collect();
-            p.bytes(&flat)
-        };
         let vec_bytes = (4 * n * p.size()) as u64;
-        let positions = dev.resident(&packed(points));
-        let bbuf = dev.storage(&packed(b));
-        let xbuf = dev.storage(&packed(x));
+        let positions = dev.resident(&p.packed(points));
+        let bbuf = dev.storage(&p.packed(b));
+        let xbuf = dev.storage(&p.packed(x));
         let (rbuf, pbuf, apbuf) = (
             dev.output(vec_bytes),
             dev.output(vec_bytes),

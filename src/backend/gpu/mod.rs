@@ -18,6 +18,8 @@ pub mod point_sums;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
+use glam::DVec3;
+
 use crate::error::{Error, Result};
 
 /// The prelude of every kernel (see [`Precision::shader`]).
@@ -59,6 +61,19 @@ impl Precision {
             Precision::F32 => v.iter().flat_map(|x| (*x as f32).to_le_bytes()).collect(),
             Precision::F64 => bytemuck::cast_slice(v).to_vec(),
         }
+    }
+    /// Points or vectors as the kernels read them: 4 values each (x, y, z, 0).
+    pub fn packed(self, v: &[DVec3]) -> Vec<u8> {
+        let mut out = Vec::with_capacity(4 * self.size() * v.len());
+        for q in v {
+            for c in [q.x, q.y, q.z, 0.0] {
+                match self {
+                    Precision::F32 => out.extend_from_slice(&(c as f32).to_le_bytes()),
+                    Precision::F64 => out.extend_from_slice(&c.to_le_bytes()),
+                }
+            }
+        }
+        out
     }
     pub fn values(self, b: &[u8]) -> Vec<f64> {
         match self {
@@ -408,27 +423,26 @@ impl GpuDevice {
     /// call, alone or as the beginning of a longer upload: positions that several sums of
     /// one evaluation share (the nodes, the anchors, the swimmer's nodes and its far-rule
     /// points) cross the bus once. Recognised by comparing the bytes with a host copy, so
-    /// it is exact; a new buffer per upload (never
-    /// one that a handle taken earlier may still bind), the least recently used dropped
-    /// beyond [`RESIDENT_ENTRIES`] or [`RESIDENT_BYTES`].
+    /// it is exact; a new buffer per upload (never one that a handle taken earlier may still
+    /// bind), the least recently used dropped beyond [`RESIDENT_ENTRIES`] or
+    /// [`RESIDENT_BYTES`].
     pub fn resident(&self, bytes: &[u8]) -> Kept {
         let size = (bytes.len() as u64).max(16).div_ceil(16) * 16;
-        let mut padded = bytes.to_vec();
-        padded.resize(size as usize, 0);
         let mut guard = self.resident.lock().unwrap_or_else(|e| e.into_inner());
         let (clock, kept) = &mut *guard;
         *clock += 1;
         // The same bytes, or the beginning of a longer upload (the nodes as sources are
-        // the beginning of the targets of the known sums).
+        // the beginning of the targets of the known sums); the padding is never read.
         if let Some(r) = kept
             .iter_mut()
-            .find(|r| r.bytes == padded || r.bytes.get(..bytes.len()) == Some(bytes))
+            .find(|r| r.bytes.get(..bytes.len()) == Some(bytes))
         {
             r.used = *clock;
+            // r.bytes is padded to 16 too, so it holds `size` bytes.
             return Kept {
                 buffer: r.buffer.clone(),
                 offset: 0,
-                size: size.min(r.bytes.len() as u64),
+                size,
             };
         }
         let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -437,6 +451,8 @@ impl GpuDevice {
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let mut padded = bytes.to_vec();
+        padded.resize(size as usize, 0);
         self.queue.write_buffer(&buffer, 0, &padded);
         self.bytes_up.fetch_add(size, Ordering::Relaxed);
         self.kept_uploads.fetch_add(1, Ordering::Relaxed);

@@ -112,7 +112,6 @@ impl FarForces {
             .collect();
         let weights: Vec<f64> = surface.far_weights.as_flattened().to_vec();
         let shapes: Vec<f64> = far_shapes().as_flattened().to_vec();
-        let dens: Vec<f64> = density.iter().flat_map(|d| [d.x, d.y, d.z, 0.0]).collect();
         let mut params = Vec::new();
         params.extend_from_slice(&(ne as u32).to_le_bytes());
         params.extend_from_slice(&[0u8; 12]);
@@ -122,7 +121,7 @@ impl FarForces {
             elements: dev.resident(bytemuck::cast_slice(&elements)),
             weights: dev.resident(&p.bytes(&weights)),
             shapes: dev.resident(&p.bytes(&shapes)),
-            density: dev.storage(&p.bytes(&dens)),
+            density: dev.storage(&p.packed(density)),
             forces: dev.output(bytes),
             groups: (7 * ne).div_ceil(WG) as u32,
         }
@@ -174,79 +173,79 @@ impl PointSums {
         let tgt_chunk = (max / (4 * p.size()))
             .min(dev.limits.max_compute_workgroups_per_dimension as usize * WG)
             .max(WG);
-        let packed = |v: &[DVec3]| -> Vec<u8> {
-            let flat: Vec<f64> = v.iter().flat_map(|x| [x.x, x.y, x.z, 0.0]).collect();
-            p.bytes(&flat)
+        let stride = (4 * p.size()) as u64;
+        let chunks: Vec<(usize, usize)> = (0..sources.len())
+            .step_by(src_chunk)
+            .map(|s0| (s0, (s0 + src_chunk).min(sources.len())))
+            .collect();
+        // The targets first: the sources' positions may be the beginning of their buffer
+        // (then found there instead of sent again).
+        let tchunks: Vec<(usize, usize)> = (0..targets.len())
+            .step_by(tgt_chunk)
+            .map(|t0| (t0, (t0 + tgt_chunk).min(targets.len())))
+            .collect();
+        let tbufs: Vec<Kept> = tchunks
+            .iter()
+            .map(|&(t0, t1)| dev.resident(&p.packed(&targets[t0..t1])))
+            .collect();
+        // The sources' positions and their forces once for every target chunk, each source
+        // chunk binding its part (offsets of whole tiles: aligned). Far-rule forces are made
+        // on the device from the density, in the first submission; they stay for the later.
+        let yall = dev.resident(&p.packed(sources));
+        let far = match forces {
+            Forces::FarRule {
+                expand,
+                surface,
+                density,
+            } => Some(expand.prepare(dev, surface, density, sources.len() as u64 * stride)),
+            Forces::Host(_) => None,
         };
-        for t0 in (0..targets.len()).step_by(tgt_chunk) {
-            let t1 = (t0 + tgt_chunk).min(targets.len());
-            // Positions stay on the device while later calls ask for the same ones.
-            let tbuf = dev.resident(&packed(&targets[t0..t1]));
+        let host = match forces {
+            Forces::Host(f) => Some(dev.storage(&p.packed(f))),
+            Forces::FarRule { .. } => None,
+        };
+        let fslot = far
+            .as_ref()
+            .map(|f| &f.forces)
+            .or(host.as_ref())
+            .expect("forces from the host or from the far rule");
+        let parts: Vec<(Kept, SlotPart)> = chunks
+            .iter()
+            .map(|&(s0, s1)| {
+                let (offset, size) = (s0 as u64 * stride, (s1 - s0) as u64 * stride);
+                let forces = SlotPart {
+                    slot: fslot,
+                    offset,
+                    size,
+                };
+                (yall.part(offset, size), forces)
+            })
+            .collect();
+        let expand_bindings: Option<[&dyn Bindable; 6]> = far.as_ref().map(|f| f.bindings());
+        for (&(t0, t1), tbuf) in tchunks.iter().zip(&tbufs) {
             let out_size = (4 * (t1 - t0) * p.size()) as u64;
             let obuf = dev.output(out_size);
-            let chunks: Vec<(usize, usize)> = (0..sources.len())
-                .step_by(src_chunk)
-                .map(|s0| (s0, (s0 + src_chunk).min(sources.len())))
-                .collect();
-            // All the sources' positions at once (they may be the beginning of the targets'
-            // buffer), each chunk binding its part (offsets of 32 768 points: aligned).
-            let yall = dev.resident(&packed(sources));
-            let stride = (4 * p.size()) as u64;
-            // Far-rule forces: the density goes up, the forces are made on the device (in
-            // the first target chunk's submission; they stay for the later ones).
-            let far = match forces {
-                Forces::Host(_) => None,
-                Forces::FarRule {
-                    expand,
-                    surface,
-                    density,
-                } => Some(expand.prepare(dev, surface, density, sources.len() as u64 * stride)),
-            };
-            let mut host = Vec::with_capacity(chunks.len());
-            if let Forces::Host(f) = forces {
-                for &(s0, s1) in &chunks {
-                    host.push(dev.storage(&packed(&f[s0..s1])));
-                }
-            }
-            let fparts: Vec<Box<dyn Bindable + '_>> = chunks
+            let uniforms: Vec<Slot> = chunks
                 .iter()
                 .enumerate()
-                .map(|(k, &(s0, s1))| -> Box<dyn Bindable + '_> {
-                    match &far {
-                        Some(prepared) => Box::new(SlotPart {
-                            slot: &prepared.forces,
-                            offset: s0 as u64 * stride,
-                            size: (s1 - s0) as u64 * stride,
-                        }),
-                        None => Box::new(SlotPart {
-                            slot: &host[k],
-                            offset: 0,
-                            size: host[k].size,
-                        }),
-                    }
+                .map(|(k, &(s0, s1))| {
+                    dev.uniform(&point_params(
+                        p,
+                        (t1 - t0) as u32,
+                        (s1 - s0) as u32,
+                        k > 0,
+                        epsilon * epsilon,
+                        scale,
+                    ))
                 })
                 .collect();
-            let mut held = Vec::with_capacity(chunks.len());
-            for (k, &(s0, s1)) in chunks.iter().enumerate() {
-                let ybuf = yall.part(s0 as u64 * stride, (s1 - s0) as u64 * stride);
-                let ubuf = dev.uniform(&point_params(
-                    p,
-                    (t1 - t0) as u32,
-                    (s1 - s0) as u32,
-                    k > 0,
-                    epsilon * epsilon,
-                    scale,
-                ));
-                held.push((ubuf, ybuf));
-            }
-            let bindings: Vec<[&dyn Bindable; 5]> = held
+            let bindings: Vec<[&dyn Bindable; 5]> = uniforms
                 .iter()
-                .zip(&fparts)
-                .map(|((u, y), f)| [u as &dyn Bindable, &tbuf, y, f.as_ref(), &obuf])
+                .zip(&parts)
+                .map(|(u, (y, f))| [u as &dyn Bindable, tbuf, y, f, &obuf])
                 .collect();
             let groups = (t1 - t0).div_ceil(WG) as u32;
             let mut passes: Vec<Pass> = Vec::with_capacity(bindings.len() + 1);
-            let expand_bindings: Option<[&dyn Bindable; 6]> = far.as_ref().map(|f| f.bindings());
             if let (Some(b), Some(prepared), true) = (&expand_bindings, &far, t0 == 0) {
                 passes.push((prepared.pipeline, &b[..], (prepared.groups, 1)));
             }
