@@ -451,17 +451,22 @@ impl Dopri5 {
             OdeMethod::Dopri5 => (0.0, 0),
             OdeMethod::Auto => rhs.stiff_estimate(*t, y, h_acc)?,
         };
+        // dopri5's stability cap for the estimated stiffness.
+        let cap = if rho_est > 0.0 {
+            self.options.stability_safety.max(0.1) * STABILITY_BOUNDARY / rho_est
+        } else {
+            f64::INFINITY
+        };
         // A W step pays when its cost per unit time, (3 stages + f at the end + the
         // Jacobian's columns) / h_w, is below dopri5's, 6 / h_dp, where h_dp is capped by
-        // stability and h_w is what the last W steps achieved (accuracy at order 3).
-        // What the W steps are expected to achieve: what the last ones did, or what accuracy asks.
+        // stability and h_w is what the last W steps achieved (accuracy at order 3), or what
+        // accuracy asks.
         let h_w = if self.state.last_stiff || self.state.h_stiff <= 0.0 {
             h_acc
         } else {
             h_acc.min(self.state.h_stiff)
         };
         let stiff = if rho_est * h_acc > STIFF_SWITCH {
-            let cap = self.options.stability_safety.max(0.1) * STABILITY_BOUNDARY / rho_est;
             let h_dp = h_acc.min(cap);
             let pays = (4 + columns) as f64 / h_w < 6.0 / h_dp;
             if !pays && !self.state.last_stiff {
@@ -485,11 +490,7 @@ impl Dopri5 {
         } else if self.state.last_stiff {
             self.state.err_prev = 0.0;
             self.state.h = self.state.h.min(h_acc);
-            self.state.h_stable = if rho_est > 0.0 {
-                self.options.stability_safety.max(0.1) * STABILITY_BOUNDARY / rho_est
-            } else {
-                f64::INFINITY
-            };
+            self.state.h_stable = cap;
             if self.options.stability_safety > 0.0 {
                 self.state.h = self.state.h.min(self.state.h_stable);
             }
