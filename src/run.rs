@@ -401,19 +401,11 @@ fn write_summary(
     let rotations = sim.dynamics.layout.view(&sim.y).phase() / (2.0 * std::f64::consts::PI);
     let finite = |v: f64| v.is_finite().then_some(v);
     let per_rotation = |n: u64| (rotations > 0.0).then(|| n as f64 / rotations);
-    let evaluated = st.evaluations.saturating_sub(d.evaluations_at_start);
-    let host_device_per_rhs = match (d.transfers_at_start, sim.dynamics.eval.transfers()) {
-        (Some(a), Some(b)) if evaluated > 0 => {
-            let t = b - a;
-            let k = evaluated as f64;
-            Some(crate::output::summary::HostDevice {
-                bytes_up: t.bytes_up as f64 / k,
-                bytes_down: t.bytes_down as f64 / k,
-                submissions: t.submissions as f64 / k,
-            })
-        }
-        _ => None,
-    };
+    let host_device_per_rhs = crate::output::summary::HostDevice::per_rhs(
+        d.transfers_at_start,
+        sim.dynamics.eval.transfers(),
+        st.evaluations.saturating_sub(d.evaluations_at_start),
+    );
     Summary {
         status,
         message: message.map(str::to_string),

@@ -107,24 +107,22 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     }
     let fast_ms = median(times);
     // Host↔device traffic per right-hand side (GPU evaluators count it).
-    let transfers = match (before, sim.dynamics.eval.transfers()) {
-        (Some(b), Some(a2)) => {
-            let d = a2 - b;
-            let k = a.repeat.max(1) as f64;
-            Some(serde_json::json!({
-                "bytes_up_per_rhs": d.bytes_up as f64 / k,
-                "bytes_down_per_rhs": d.bytes_down as f64 / k,
-                "submissions_per_rhs": d.submissions as f64 / k,
-            }))
-        }
-        _ => None,
-    };
-    let transfer_line = transfers.as_ref().map(|t| {
+    let per_rhs = swimnet::output::summary::HostDevice::per_rhs(
+        before,
+        sim.dynamics.eval.transfers(),
+        a.repeat.max(1) as u64,
+    );
+    let transfers = per_rhs.as_ref().map(|t| {
+        serde_json::json!({
+            "bytes_up_per_rhs": t.bytes_up,
+            "bytes_down_per_rhs": t.bytes_down,
+            "submissions_per_rhs": t.submissions,
+        })
+    });
+    let transfer_line = per_rhs.as_ref().map(|t| {
         format!(
             "  host↔device per right-hand side    {:.3e} bytes up, {:.3e} bytes down, {:.1} submissions",
-            t["bytes_up_per_rhs"].as_f64().unwrap_or(0.0),
-            t["bytes_down_per_rhs"].as_f64().unwrap_or(0.0),
-            t["submissions_per_rhs"].as_f64().unwrap_or(0.0)
+            t.bytes_up, t.bytes_down, t.submissions
         )
     });
     let anchor = sim.dynamics.system.anchor_stats;

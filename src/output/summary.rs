@@ -75,6 +75,28 @@ pub struct HostDevice {
     pub submissions: f64,
 }
 
+impl HostDevice {
+    /// The traffic between two readings of an evaluator's counters, per right-hand side of
+    /// the `evaluations` made in between (None without counters or evaluations).
+    pub fn per_rhs(
+        before: Option<crate::backend::gpu::Transfers>,
+        after: Option<crate::backend::gpu::Transfers>,
+        evaluations: u64,
+    ) -> Option<Self> {
+        let (a, b) = (before?, after?);
+        if evaluations == 0 {
+            return None;
+        }
+        let t = b - a;
+        let k = evaluations as f64;
+        Some(HostDevice {
+            bytes_up: t.bytes_up as f64 / k,
+            bytes_down: t.bytes_down as f64 / k,
+            submissions: t.submissions as f64 / k,
+        })
+    }
+}
+
 impl Summary {
     /// As written: pretty JSON, keys sorted.
     pub fn to_json(&self) -> String {
