@@ -90,8 +90,9 @@ pub(super) struct Scratch {
     traction: Vec<DVec3>,
     free: Vec<usize>,
     free_pos: Vec<DVec3>,
-    /// The targets of the known forces' sums (swimmer nodes, anchors, and the free nodes
-    /// when the anchors' flow does not reach them), in one call, and their velocities.
+    /// The targets of the known forces' sums, in one call, and their velocities: every node
+    /// then the swimmer's nodes where the anchors' flow does not reach the free nodes, else
+    /// the swimmer's nodes then the anchors.
     known_targets: Vec<DVec3>,
     known_u: Vec<DVec3>,
     fa_old: Vec<DVec3>,
