@@ -663,6 +663,25 @@ impl Config {
                 ),
             });
         }
+        if r.coupling.sweeps == crate::solve::SweepChoice::Device {
+            let conflict = if r.backend == crate::backend::BackendChoice::Cpu {
+                Some("run.backend = \"cpu\" (the sweeps run on a GPU: run.backend = \"gpu\")")
+            } else if r.precision == crate::backend::PrecisionChoice::F32 {
+                Some("run.precision = \"f32\" (the sweeps on the device are f64 only)")
+            } else if r.coupling.anchor_solver == crate::solve::AnchorSolverChoice::Iterative {
+                Some("run.coupling.anchor_solver = \"iterative\" (the sweeps on the device apply the dense anchor inverse)")
+            } else {
+                None
+            };
+            if let Some(conflict) = conflict {
+                return Err(Error::Config {
+                    file: f.into(),
+                    message: format!(
+                        "run.coupling.sweeps = \"device\" cannot go with {conflict}; expected \"auto\" or \"host\" there"
+                    ),
+                });
+            }
+        }
         self.quadrature
             .validate("quadrature.")
             .map_err(|message| Error::Config {

@@ -420,6 +420,17 @@ fn inside_lattice(
     anchor_flow: &str,
     anchor_solver: &str,
 ) -> (swimnet::sim::Simulation, Vec<f64>) {
+    inside_lattice_with(backend, precision, anchor_flow, anchor_solver, "")
+}
+
+/// As [`inside_lattice`], with more lines of `[run.coupling]`.
+fn inside_lattice_with(
+    backend: &str,
+    precision: &str,
+    anchor_flow: &str,
+    anchor_solver: &str,
+    coupling: &str,
+) -> (swimnet::sim::Simulation, Vec<f64>) {
     let text = format!(
         r#"
 [mesh]
@@ -435,6 +446,7 @@ backend = "{backend}"
 precision = "{precision}"
 [run.coupling]
 anchor_solver = "{anchor_solver}"
+{coupling}
 "#
     );
     let config: Config = toml::from_str(&text).unwrap();
@@ -646,4 +658,92 @@ fn conjugate_gradients_on_the_device_match_the_host() {
         .to_string();
     assert!(e.contains("did not reach the relative residual"), "{e}");
     assert!(!g.has_failed());
+}
+
+/// The coupling sweeps on the device (`run.coupling.sweeps = "device"`: the two inverses
+/// kept there, one submission per sweep) against the host's sweeps with the CPU's sums, both
+/// readings of equation (13), every correction by the whole inverse on both sides (the
+/// host's reduced basis off): f64 to 1e-12 relative on every node velocity and on U, Ω_B,
+/// Ω_F, the same number of sweeps. At a moved state: s + 5 submissions for s sweeps (one
+/// more where f_A's flow reaches the free nodes) against 2 s + 3 on the host, and per sweep
+/// only the two norms of the stop test come back. The swimmer is turned against the lab.
+#[test]
+fn coupling_sweeps_on_the_device_match_the_host() {
+    let Some(probe) = gpu(Precision::F64) else {
+        return;
+    };
+    drop(probe);
+    let exact = "basis_tolerance = 0.0";
+    for flow in ["all", "anchors_and_swimmer"] {
+        let (mut cpu, mut y) = inside_lattice_with("cpu", "auto", flow, "dense", exact);
+        assert!(!cpu.dynamics.system.device_sweeps);
+        // Turned against the lab, so that the anchor block's frame (the lab's) and the
+        // swimmer's differ.
+        let q = glam::DQuat::from_axis_angle(DVec3::new(1.0, 0.2, -0.1).normalize(), 0.7);
+        cpu.dynamics.layout.view_mut(&mut y).set_orientation(q);
+        let mut dy = vec![0.0; y.len()];
+        cpu.dynamics.eval(0.0, &y, &mut dy).unwrap();
+        let reference = cpu.dynamics.last.clone();
+        let coupling = format!("{exact}\nsweeps = \"device\"");
+        let (mut g, _) = inside_lattice_with("gpu", "f64", flow, "dense", &coupling);
+        assert!(
+            g.dynamics.system.device_sweeps,
+            "{flow}: the inverses are kept"
+        );
+        let mut dg = vec![0.0; y.len()];
+        g.dynamics.eval(0.0, &y, &mut dg).unwrap();
+        let got = g.dynamics.last.clone();
+        let stats = g.dynamics.system.stats;
+        assert!(
+            stats.device > 0 && stats.device == stats.exact,
+            "{flow}: every correction made on the device: {stats:?}"
+        );
+        assert_eq!(got.iterations, reference.iterations, "{flow}: sweeps");
+        let vmax = reference
+            .node_velocity
+            .iter()
+            .map(|v| v.length())
+            .fold(0.0, f64::max);
+        let node = worst(&got.node_velocity, &reference.node_velocity) / vmax;
+        let rel = |a: DVec3, b: DVec3| (a - b).length() / b.length();
+        let (du, dob, dof) = (
+            rel(got.velocity, reference.velocity),
+            rel(got.body_rate, reference.body_rate),
+            (got.motor_rate - reference.motor_rate).abs() / reference.motor_rate.abs(),
+        );
+        eprintln!(
+            "{flow}: {} sweeps; node velocities {node:.2e}, U {du:.2e}, Ω_B {dob:.2e}, Ω_F {dof:.2e}",
+            got.iterations
+        );
+        for (what, e) in [("node", node), ("U", du), ("Ω_B", dob), ("Ω_F", dof)] {
+            assert!(e <= 1e-12, "{flow}: {what} {e:.3e} > 1e-12");
+        }
+
+        // A moved state: what crosses the bus.
+        let moved: Vec<f64> = y.iter().zip(&dg).map(|(a, d)| a + 1e-6 * d).collect();
+        let t0 = g.dynamics.eval.transfers().unwrap();
+        let before = g.dynamics.system.stats.device;
+        g.dynamics.eval(1e-6, &moved, &mut dg).unwrap();
+        let d = g.dynamics.eval.transfers().unwrap() - t0;
+        let s = g.dynamics.last.iterations as u64;
+        assert_eq!(
+            g.dynamics.system.stats.device - before,
+            s - 1,
+            "{flow}: swept on the device"
+        );
+        let extra = u64::from(flow == "all");
+        eprintln!("  moved state: {s} sweeps, {d:?}");
+        assert_eq!(d.submissions, s + 5 + extra, "{flow}: {d:?}");
+        let n = g.dynamics.layout.nodes as u64;
+        let na = g.dynamics.system.anchors.len() as u64;
+        let ns = g.dynamics.system.model.nodes().len() as u64;
+        // Down: the node-sized results of the sums outside the sweeps, 16 bytes per sweep,
+        // x and f_A once.
+        let down = 32 * (2 * n + 2 * ns + na) + 16 * s + 8 * (3 * ns + 7) + 32 * na;
+        assert!(
+            d.bytes_down <= down,
+            "{flow}: {} bytes down > {down}",
+            d.bytes_down
+        );
+    }
 }

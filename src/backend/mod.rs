@@ -130,6 +130,23 @@ impl Targets<'_> {
     }
 }
 
+/// What the coupling sweeps need of one right-hand side, in the swimmer frame
+/// ([`Evaluator::coupling_sweeps`]).
+pub struct SweepProblem<'a> {
+    /// The swimmer's surface (its nodes carry the tractions of the unknowns).
+    pub surface: &'a Surface,
+    /// The anchors' positions.
+    pub anchors: &'a [DVec3],
+    /// The known node forces' velocity at the anchors.
+    pub known: &'a [DVec3],
+    /// R: the rotation of the swimmer frame to the lab (the anchor block is the lab's).
+    pub rotation: glam::DMat3,
+    /// ε of the surface's Stokeslets and ε_N of the anchors'.
+    pub surface_epsilon: f64,
+    pub node_epsilon: f64,
+    pub viscosity: f64,
+}
+
 /// What a backend evaluates.
 pub trait Evaluator: Send + Sync {
     /// A short description (backend and device).
@@ -190,6 +207,38 @@ pub trait Evaluator: Send + Sync {
     /// iterative anchor solve pays from about a thousand anchors on).
     fn iterates_on_hardware(&self) -> bool {
         false
+    }
+
+    /// Keep the explicit inverses of the swimmer system (swimmer frame) and of the anchor
+    /// block (lab frame) where the evaluator sweeps ([`Evaluator::coupling_sweeps`]).
+    /// Ok(false): it does not sweep (a CPU evaluator, an f32 device, a matrix too large).
+    fn keep_coupling_operators(
+        &self,
+        _swimmer_inverse: faer::MatRef<'_, f64>,
+        _anchor_inverse: faer::MatRef<'_, f64>,
+    ) -> crate::error::Result<bool> {
+        Ok(false)
+    }
+
+    /// Whether [`Evaluator::keep_coupling_operators`] can succeed here (an f64 GPU).
+    fn sweeps_coupling(&self) -> bool {
+        false
+    }
+
+    /// The swimmer–anchor Gauss–Seidel sweeps run where the evaluator is, from the swimmer's
+    /// unknowns `x` and the anchor forces `fa` (swimmer frame), until `decide(|Δf_A|²,
+    /// |f_A|²)` (called after each sweep's anchor update) says stop or fails; `x` and `fa`
+    /// then hold what the host's iteration holds at that stop (every correction by the
+    /// whole inverse). None: not done here for this right-hand side (nothing kept, an anchor
+    /// near the surface, the device failed) — the caller sweeps itself, `decide` afresh.
+    fn coupling_sweeps(
+        &self,
+        _problem: &SweepProblem,
+        _x: &mut [f64],
+        _fa: &mut [DVec3],
+        _decide: &mut dyn FnMut(f64, f64) -> crate::error::Result<bool>,
+    ) -> Option<crate::error::Result<()>> {
+        None
     }
 
     /// The dense block B with u(target_i) = Σ_n B[3i+a, 3n+b] f_n[b], written row-major into

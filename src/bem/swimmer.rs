@@ -267,6 +267,11 @@ const BLOCK_TOLERANCE: f64 = 1e-14;
 
 impl SwimmerOperator {
     pub fn new(model: &SwimmerModel, eval: &dyn Evaluator) -> Self {
+        Self::with_inverse(model, eval).0
+    }
+
+    /// The operator and the dense inverse it was made from (for a device that applies it).
+    pub fn with_inverse(model: &SwimmerModel, eval: &dyn Evaluator) -> (Self, Mat<f64>) {
         let d = model.dim();
         let a = to_mat(&model.assemble_system(eval), d, d, d);
         let inverse = a.partial_piv_lu().inverse();
@@ -287,10 +292,11 @@ impl SwimmerOperator {
             })
             .collect();
         clusters.push((3 * nodes.len()..d).collect());
-        SwimmerOperator {
+        let operator = SwimmerOperator {
             inverse: BlockedMatrix::new(inverse.as_ref(), &clusters, BLOCK_TOLERANCE),
             dim: d,
-        }
+        };
+        (operator, inverse)
     }
 
     /// The order of the system (3N + 7).

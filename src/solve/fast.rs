@@ -125,6 +125,62 @@ pub(super) fn lu_solve_sequential(lu: &PartialPivLu<f64>, mut rhs: Mat<f64>) -> 
     rhs
 }
 
+/// The coupling's stop test, after each sweep's anchor update (the same wherever the
+/// sweeps run).
+struct StopTest {
+    tolerance: f64,
+    max_iterations: usize,
+    iterations: usize,
+    previous_change: f64,
+    stop: Option<CouplingStop>,
+}
+
+impl StopTest {
+    fn new(params: &super::CoupledParams) -> Self {
+        StopTest {
+            tolerance: params.tolerance,
+            max_iterations: params.max_iterations,
+            iterations: 0,
+            previous_change: f64::INFINITY,
+            stop: None,
+        }
+    }
+
+    /// One more sweep with |Δf_A|² = `diff`, |f_A|² = `norm`: why to stop now, None to go
+    /// on; an error when the numbers are not finite or at the iteration limit.
+    fn after_sweep(&mut self, diff: f64, norm: f64) -> Result<Option<CouplingStop>> {
+        self.iterations += 1;
+        let (tolerance, iterations) = (self.tolerance, self.iterations);
+        if !(diff.is_finite() && norm.is_finite()) {
+            return Err(Error::Solve("the anchor forces are not finite".into()));
+        }
+        let change = (diff / norm.max(1e-300)).sqrt();
+        let ratio = change / self.previous_change;
+        self.stop = if change <= tolerance {
+            Some(CouplingStop::Converged)
+        } else if iterations >= 2 && ratio < 0.5 && change * ratio / (1.0 - ratio) <= tolerance {
+            // Linear convergence with ratio ρ: the error left is about ρ/(1−ρ) · change.
+            Some(CouplingStop::Estimated)
+        } else if iterations >= 3 && ratio >= 0.5 && change <= 1e3 * tolerance {
+            // Round-off floor: the change has stopped falling, within 1000× the tolerance.
+            Some(CouplingStop::RoundOff)
+        } else {
+            None
+        };
+        if self.stop.is_some() {
+            return Ok(self.stop);
+        }
+        self.previous_change = change;
+        if iterations >= self.max_iterations {
+            return Err(Error::Solve(format!(
+                "the swimmer–anchor coupling did not converge in {} iterations (relative change {:.3e})",
+                iterations, change
+            )));
+        }
+        Ok(None)
+    }
+}
+
 impl CoupledSystem {
     /// The fast solve, from `warm` (updated with this instant's converged values). When the
     /// previous tractions are known, the anchor forces are first predicted from them at the
@@ -317,8 +373,10 @@ impl CoupledSystem {
     }
 
     /// Block Gauss–Seidel between the swimmer (unknowns `x`, corrected in place) and the
-    /// anchors (f_A in the scratch), until the relative change of f_A meets the tolerance.
-    /// Returns the sweeps made and why they stopped; an error at the iteration limit.
+    /// anchors (f_A in the scratch), until the relative change of f_A meets the tolerance:
+    /// on the evaluator's device where it keeps the inverses and takes this right-hand side
+    /// ([`Evaluator::coupling_sweeps`]), else here. Returns the sweeps made and why they
+    /// stopped; an error at the iteration limit.
     fn couple(
         &mut self,
         sc: &mut Scratch,
@@ -329,15 +387,34 @@ impl CoupledSystem {
         let Some(solver) = &self.anchor_solver else {
             return Ok((0, CouplingStop::NoAnchors));
         };
-        let tolerance = self.params.tolerance;
+        if self.device_sweeps {
+            let problem = crate::backend::SweepProblem {
+                surface: &self.model.surface,
+                anchors: &sc.anchors_sw,
+                known: &sc.u0_anchor,
+                rotation,
+                surface_epsilon: self.model.epsilon,
+                node_epsilon: self.node_epsilon,
+                viscosity: self.model.viscosity,
+            };
+            let mut judge = StopTest::new(&self.params);
+            let mut decide =
+                |diff: f64, norm: f64| judge.after_sweep(diff, norm).map(|s| s.is_some());
+            if let Some(done) = eval.coupling_sweeps(&problem, x, &mut sc.fa_sw, &mut decide) {
+                done?;
+                let stop = judge.stop.expect("the sweeps end at a stop");
+                let corrections = judge.iterations as u64 - 1;
+                self.stats.exact += corrections;
+                self.stats.device += corrections;
+                return Ok((judge.iterations, stop));
+            }
+        }
         // A correction may leave out a part of its right-hand side this small (in norm).
-        let allowed = DISCARD_FRACTION * tolerance * self.velocity_scale;
+        let allowed = DISCARD_FRACTION * self.params.tolerance * self.velocity_scale;
         let ns = self.model.nodes().len();
         sc.traction.resize(ns, DVec3::ZERO);
-        let mut iterations = 0;
-        let mut previous_change = f64::INFINITY;
+        let mut judge = StopTest::new(&self.params);
         loop {
-            iterations += 1;
             for (k, t) in sc.traction.iter_mut().enumerate() {
                 *t = DVec3::new(x[3 * k], x[3 * k + 1], x[3 * k + 2]);
             }
@@ -357,28 +434,8 @@ impl CoupledSystem {
                 &mut sc.fa_old,
                 &mut self.anchor_stats,
             )?;
-            if !(diff.is_finite() && norm.is_finite()) {
-                return Err(Error::Solve("the anchor forces are not finite".into()));
-            }
-            let change = (diff / norm.max(1e-300)).sqrt();
-            if change <= tolerance {
-                return Ok((iterations, CouplingStop::Converged));
-            }
-            // Linear convergence with ratio ρ: the error left is about ρ/(1−ρ) · change.
-            let ratio = change / previous_change;
-            if iterations >= 2 && ratio < 0.5 && change * ratio / (1.0 - ratio) <= tolerance {
-                return Ok((iterations, CouplingStop::Estimated));
-            }
-            // Round-off floor: the change has stopped falling, within 1000× the tolerance.
-            if iterations >= 3 && ratio >= 0.5 && change <= 1e3 * tolerance {
-                return Ok((iterations, CouplingStop::RoundOff));
-            }
-            previous_change = change;
-            if iterations >= self.params.max_iterations {
-                return Err(Error::Solve(format!(
-                    "the swimmer–anchor coupling did not converge in {} iterations (relative change {:.3e})",
-                    iterations, change
-                )));
+            if let Some(stop) = judge.after_sweep(diff, norm)? {
+                return Ok((judge.iterations, stop));
             }
             // The swimmer's response to the change of f_A: from the reduced basis when it
             // holds the change's field, else exactly.

@@ -49,6 +49,32 @@ pub struct CoupledParams {
     pub anchor_tolerance: f64,
     /// Most iterations of one iterative anchor solve.
     pub anchor_max_iterations: usize,
+    /// Where the Gauss–Seidel sweeps run: "auto" (on the device where the backend is a
+    /// hardware GPU in f64 and the anchor block is dense, else on the host), "host" or
+    /// "device" (an f64 GPU and the dense anchor solve required).
+    pub sweeps: SweepChoice,
+}
+
+/// The choice of `run.coupling.sweeps`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SweepChoice {
+    #[default]
+    Auto,
+    Host,
+    Device,
+}
+
+impl SweepChoice {
+    /// Whether the sweeps are to run on the device, `hardware_f64` telling that the
+    /// evaluator is a hardware GPU in f64.
+    pub fn wants_device(self, hardware_f64: bool) -> bool {
+        match self {
+            SweepChoice::Auto => hardware_f64,
+            SweepChoice::Host => false,
+            SweepChoice::Device => true,
+        }
+    }
 }
 
 impl Default for CoupledParams {
@@ -60,6 +86,7 @@ impl Default for CoupledParams {
             anchor_solver: AnchorSolverChoice::Auto,
             anchor_tolerance: 1e-12,
             anchor_max_iterations: 1000,
+            sweeps: SweepChoice::Auto,
         }
     }
 }
@@ -150,8 +177,11 @@ pub struct CouplingStats {
     pub full: u64,
     /// Corrections from the reduced basis.
     pub reduced: u64,
-    /// Corrections applied with the whole inverse (the basis did not hold the change).
+    /// Corrections applied with the whole inverse (the basis did not hold the change, or
+    /// the sweeps ran on the device, which counts them in `device` too).
     pub exact: u64,
+    /// Corrections made by sweeps on the device.
+    pub device: u64,
     /// Instants by why their iteration stopped.
     pub no_anchors: u64,
     pub converged: u64,

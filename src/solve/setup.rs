@@ -2,12 +2,13 @@
 //! frame, the anchor–anchor block factored in the lab frame, the velocity scale of the
 //! tolerance, the reduced basis of the anchors' fields.
 
+use faer::linalg::solvers::DenseSolveCore;
 use glam::DVec3;
 
 use super::anchors::{AnchorSolveStats, AnchorSolver};
 use super::basis::{AnchorBasis, AnchorReach};
 use super::fast::Scratch;
-use super::{AnchorFlow, CoupledParams, CouplingStats};
+use super::{AnchorFlow, CoupledParams, CouplingStats, SweepChoice};
 use crate::backend::Evaluator;
 use crate::bem::swimmer::{SwimmerModel, SwimmerOperator};
 use crate::error::Result;
@@ -42,6 +43,8 @@ pub struct CoupledSystem {
     pub anchors: Vec<usize>,
     /// How A_AA f_A = b is solved (None without anchors).
     pub(super) anchor_solver: Option<AnchorSolver>,
+    /// Whether the evaluator keeps the inverses and sweeps on its device.
+    pub device_sweeps: bool,
     /// Solves and iterations of the iterative anchor solve.
     pub anchor_stats: AnchorSolveStats,
     pub params: CoupledParams,
@@ -69,11 +72,11 @@ impl CoupledSystem {
         anchors: Vec<usize>,
         params: CoupledParams,
     ) -> Result<Self> {
-        let operator = SwimmerOperator::new(&model, eval);
-        let free = operator
-            .solve(&model, None, DVec3::ZERO, motor_torque)
-            .map_err(|e| e.context("the free swimmer at set-up (the coupling's velocity scale)"))?;
-        let velocity_scale = surface_velocity_norm(&model, &free);
+        // Sweeps on the device keep the two inverses there; `auto` then keeps the anchor
+        // block dense by the host's rule (its inverse is read from device memory in one
+        // dispatch per sweep, nothing read back).
+        let hardware_f64 = eval.iterates_on_hardware();
+        let sweeps_wanted = params.sweeps.wants_device(hardware_f64) && !anchors.is_empty();
         let anchor_solver = (!anchors.is_empty()).then(|| {
             AnchorSolver::new(
                 params.anchor_solver,
@@ -82,9 +85,43 @@ impl CoupledSystem {
                 model.viscosity,
                 params.anchor_tolerance,
                 params.anchor_max_iterations,
-                eval.iterates_on_hardware(),
+                hardware_f64 && !sweeps_wanted,
             )
         });
+        let dense_lu = match &anchor_solver {
+            Some(AnchorSolver::Dense(lu)) => Some(lu),
+            _ => None,
+        };
+        let device_sweeps = match (sweeps_wanted && eval.sweeps_coupling(), dense_lu) {
+            (true, Some(lu)) => {
+                let (operator, inverse) = SwimmerOperator::with_inverse(&model, eval);
+                let kept = eval.keep_coupling_operators(inverse.as_ref(), lu.inverse().as_ref())?;
+                Some((operator, kept))
+            }
+            _ => None,
+        };
+        if params.sweeps == SweepChoice::Device
+            && !anchors.is_empty()
+            && !device_sweeps.as_ref().is_some_and(|d| d.1)
+        {
+            let why = if dense_lu.is_none() {
+                "the dense anchor solve (run.coupling.anchor_solver = \"dense\", or \"auto\" within its limit)"
+            } else {
+                "the GPU backend in f64 with room for the two inverses in one binding per row"
+            };
+            return Err(crate::error::Error::invalid(
+                "run.coupling.sweeps",
+                format!("\"device\" needs {why}; the evaluator is {}", eval.name()),
+            ));
+        }
+        let (operator, device_sweeps) = match device_sweeps {
+            Some((operator, kept)) => (operator, kept),
+            None => (SwimmerOperator::new(&model, eval), false),
+        };
+        let free = operator
+            .solve(&model, None, DVec3::ZERO, motor_torque)
+            .map_err(|e| e.context("the free swimmer at set-up (the coupling's velocity scale)"))?;
+        let velocity_scale = surface_velocity_norm(&model, &free);
         Ok(CoupledSystem {
             model,
             operator,
@@ -92,6 +129,7 @@ impl CoupledSystem {
             node_epsilon,
             anchors,
             anchor_solver,
+            device_sweeps,
             anchor_stats: AnchorSolveStats::default(),
             params,
             velocity_scale,

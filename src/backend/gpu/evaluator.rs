@@ -16,9 +16,10 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use super::block::Block;
 use super::cg::DeviceCg;
 use super::point_sums::{FarForces, Forces, PointSums};
+use super::sweep::{DeviceMatrix, DeviceSweep, SweepOperators};
 use super::{GpuDevice, Precision};
 use crate::backend::cpu::CpuEvaluator;
-use crate::backend::{Evaluator, Targets};
+use crate::backend::{Evaluator, SweepProblem, Targets};
 use crate::error::Result;
 use crate::kernel::cortez2005::{apply, prefactor};
 use crate::surface::{far_shapes, Scratch, Surface};
@@ -32,6 +33,9 @@ pub struct GpuEvaluator {
     cg: Option<DeviceCg>,
     /// Iterations the last device solve took: the next one encodes one more per submission.
     cg_batch: AtomicUsize,
+    /// The coupling sweeps' kernels (f64 devices) and the run's inverses once kept.
+    sweep: Option<DeviceSweep>,
+    operators: std::sync::Mutex<Option<SweepOperators>>,
     cpu: CpuEvaluator,
     failed: AtomicBool,
 }
@@ -44,6 +48,8 @@ impl GpuEvaluator {
             block: Block::new(&device),
             cg: DeviceCg::new(&device),
             cg_batch: AtomicUsize::new(8),
+            sweep: DeviceSweep::new(&device),
+            operators: std::sync::Mutex::new(None),
             device,
             cpu: CpuEvaluator::default(),
             failed: AtomicBool::new(false),
@@ -188,6 +194,73 @@ impl Evaluator for GpuEvaluator {
             }
             Err(e @ crate::Error::Gpu(_)) => {
                 self.fail("conjugate gradients", e);
+                None
+            }
+            Err(e) => Some(Err(e)),
+        }
+    }
+
+    fn sweeps_coupling(&self) -> bool {
+        self.sweep.is_some() && !self.has_failed()
+    }
+
+    fn keep_coupling_operators(
+        &self,
+        swimmer_inverse: faer::MatRef<'_, f64>,
+        anchor_inverse: faer::MatRef<'_, f64>,
+    ) -> Result<bool> {
+        if !self.sweeps_coupling() {
+            return Ok(false);
+        }
+        let (Some(swimmer), Some(anchors)) = (
+            DeviceMatrix::upload(&self.device, swimmer_inverse),
+            DeviceMatrix::upload(&self.device, anchor_inverse),
+        ) else {
+            return Ok(false);
+        };
+        let mut kept = self.operators.lock().unwrap_or_else(|e| e.into_inner());
+        *kept = Some(SweepOperators { swimmer, anchors });
+        Ok(true)
+    }
+
+    fn coupling_sweeps(
+        &self,
+        problem: &SweepProblem,
+        x: &mut [f64],
+        fa: &mut [DVec3],
+        decide: &mut dyn FnMut(f64, f64) -> Result<bool>,
+    ) -> Option<Result<()>> {
+        if self.has_failed() {
+            return None;
+        }
+        let sweep = self.sweep.as_ref()?;
+        let kept = self.operators.lock().unwrap_or_else(|e| e.into_inner());
+        let ops = kept.as_ref()?;
+        if !DeviceSweep::matches(ops, problem, x) {
+            return None;
+        }
+        // The near-field corrections at the anchors are the host's: sweep there while an
+        // anchor is near the surface.
+        let mut near = Vec::new();
+        for &a in problem.anchors {
+            problem.surface.near_elements(a, &mut near);
+            if !near.is_empty() {
+                return None;
+            }
+        }
+        match sweep.run(
+            &self.device,
+            &self.point_sums,
+            &self.far_forces,
+            ops,
+            problem,
+            x,
+            fa,
+            decide,
+        ) {
+            Ok(()) => Some(Ok(())),
+            Err(e @ crate::Error::Gpu(_)) => {
+                self.fail("coupling sweeps", e);
                 None
             }
             Err(e) => Some(Err(e)),

@@ -478,6 +478,29 @@ impl GpuDevice {
         }
     }
 
+    /// A read-only storage buffer holding `bytes` (padded to 16) for the rest of the run,
+    /// outside the pool and the kept uploads (the coupling's inverses, uploaded once).
+    pub fn persistent(&self, bytes: &[u8]) -> Kept {
+        let size = (bytes.len() as u64).max(16).div_ceil(16) * 16;
+        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("swimnet persistent"),
+            size,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        self.queue.write_buffer(&buffer, 0, bytes);
+        if size > bytes.len() as u64 {
+            let pad = vec![0u8; (size - bytes.len() as u64) as usize];
+            self.queue.write_buffer(&buffer, bytes.len() as u64, &pad);
+        }
+        self.bytes_up.fetch_add(size, Ordering::Relaxed);
+        Kept {
+            buffer,
+            offset: 0,
+            size,
+        }
+    }
+
     /// The traffic so far.
     pub fn transfers(&self) -> Transfers {
         Transfers {
@@ -678,4 +701,5 @@ pub fn params(p: Precision, a: u32, b: u32, eps2: f64, scale: f64) -> Vec<u8> {
 }
 
 pub mod evaluator;
+pub mod sweep;
 pub use evaluator::GpuEvaluator;

@@ -62,29 +62,40 @@ pub struct FarForces {
     pipeline: wgpu::ComputePipeline,
 }
 
-/// One call's far-rule forces: the tables (kept on the device), the density, the output.
-pub struct PreparedFar<'a> {
-    pipeline: &'a wgpu::ComputePipeline,
+/// The far-rule kernel with its params and tables for one surface (the tables kept on the
+/// device), and its workgroups; the density and the forces are bound after them.
+pub struct FarTables<'a> {
+    pub pipeline: &'a wgpu::ComputePipeline,
     params: Slot<'a>,
     elements: Kept,
     weights: Kept,
     shapes: Kept,
-    density: Slot<'a>,
-    pub forces: Slot<'a>,
-    groups: u32,
+    pub groups: u32,
 }
 
-impl PreparedFar<'_> {
-    fn bindings(&self) -> [&dyn Bindable; 6] {
+impl FarTables<'_> {
+    /// The bindings of one expansion of `density` into `forces`.
+    pub fn bindings<'b>(
+        &'b self,
+        density: &'b dyn Bindable,
+        forces: &'b dyn Bindable,
+    ) -> [&'b dyn Bindable; 6] {
         [
             &self.params,
             &self.elements,
             &self.weights,
             &self.shapes,
-            &self.density,
-            &self.forces,
+            density,
+            forces,
         ]
     }
+}
+
+/// One call's far-rule forces: the tables, the density, the output.
+pub struct PreparedFar<'a> {
+    tables: FarTables<'a>,
+    density: Slot<'a>,
+    pub forces: Slot<'a>,
 }
 
 impl FarForces {
@@ -94,14 +105,8 @@ impl FarForces {
         }
     }
 
-    /// The buffers of one expansion of `density` on `surface` (`bytes`: the forces' size).
-    fn prepare<'a>(
-        &'a self,
-        dev: &'a GpuDevice,
-        surface: &Surface,
-        density: &[DVec3],
-        bytes: u64,
-    ) -> PreparedFar<'a> {
+    /// The kernel and its tables for `surface`.
+    pub fn tables<'a>(&'a self, dev: &'a GpuDevice, surface: &Surface) -> FarTables<'a> {
         let p = dev.precision;
         let ne = surface.mesh.elements.len();
         let elements: Vec<u32> = surface
@@ -115,15 +120,28 @@ impl FarForces {
         let mut params = Vec::new();
         params.extend_from_slice(&(ne as u32).to_le_bytes());
         params.extend_from_slice(&[0u8; 12]);
-        PreparedFar {
+        FarTables {
             pipeline: &self.pipeline,
             params: dev.uniform(&params),
             elements: dev.resident(bytemuck::cast_slice(&elements)),
             weights: dev.resident(&p.bytes(&weights)),
             shapes: dev.resident(&p.bytes(&shapes)),
-            density: dev.storage(&p.packed(density)),
-            forces: dev.output(bytes),
             groups: (7 * ne).div_ceil(WG) as u32,
+        }
+    }
+
+    /// The buffers of one expansion of `density` on `surface` (`bytes`: the forces' size).
+    fn prepare<'a>(
+        &'a self,
+        dev: &'a GpuDevice,
+        surface: &Surface,
+        density: &[DVec3],
+        bytes: u64,
+    ) -> PreparedFar<'a> {
+        PreparedFar {
+            tables: self.tables(dev, surface),
+            density: dev.storage(&dev.precision.packed(density)),
+            forces: dev.output(bytes),
         }
     }
 }
@@ -221,7 +239,9 @@ impl PointSums {
                 (yall.part(offset, size), forces)
             })
             .collect();
-        let expand_bindings: Option<[&dyn Bindable; 6]> = far.as_ref().map(|f| f.bindings());
+        let expand_bindings: Option<[&dyn Bindable; 6]> = far
+            .as_ref()
+            .map(|f| f.tables.bindings(&f.density, &f.forces));
         for (&(t0, t1), tbuf) in tchunks.iter().zip(&tbufs) {
             let out_size = (4 * (t1 - t0) * p.size()) as u64;
             let obuf = dev.output(out_size);
@@ -247,7 +267,11 @@ impl PointSums {
             let groups = (t1 - t0).div_ceil(WG) as u32;
             let mut passes: Vec<Pass> = Vec::with_capacity(bindings.len() + 1);
             if let (Some(b), Some(prepared), true) = (&expand_bindings, &far, t0 == 0) {
-                passes.push((prepared.pipeline, &b[..], (prepared.groups, 1)));
+                passes.push((
+                    prepared.tables.pipeline,
+                    &b[..],
+                    (prepared.tables.groups, 1),
+                ));
             }
             passes.extend(
                 bindings
