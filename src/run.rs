@@ -200,6 +200,11 @@ fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> 
         system.inverse_storage_ratio()
     ));
     d.log(&format!("anchor solve: {}", system.anchor_solver_name()));
+    d.log(if system.device_sweeps {
+        "coupling sweeps: on the device (the swimmer and anchor inverses kept there)"
+    } else {
+        "coupling sweeps: on the host"
+    });
     if let Some(b) = &system.basis {
         d.log(&format!(
             "coupling: reduced basis of the anchors' fields, rank {} from {} sample points",
@@ -219,8 +224,8 @@ fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> 
     }
     let st = sim.dynamics.system.stats;
     d.log(&format!(
-        "coupling: {} full swimmer solves, {} corrections from the reduced basis, {} exact",
-        st.full, st.reduced, st.exact
+        "coupling: {} full swimmer solves, {} corrections from the reduced basis, {} exact ({} of them on the device; {} anchor predictions there)",
+        st.full, st.reduced, st.exact, st.device, st.device_predictions
     ));
     d.log(&format!(
         "coupling stopped: {} converged, {} at the estimated error, {} at the round-off floor, {} without anchors, {} at the iteration limit",

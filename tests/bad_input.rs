@@ -159,6 +159,40 @@ fn invalid_basis_tolerance_is_named() {
 }
 
 #[test]
+fn device_sweeps_that_cannot_run_are_named() {
+    let d = common::tempdir();
+    for (k, (extra, why)) in [
+        ("[run]\nbackend = \"cpu\"\n", "run.backend = \"cpu\""),
+        ("[run]\nprecision = \"f32\"\n", "run.precision = \"f32\""),
+        (
+            "[run.coupling]\nanchor_solver = \"iterative\"\n",
+            "anchor_solver = \"iterative\"",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let p = d.path().join(format!("c{k}.toml"));
+        // The extra table first, then the sweeps (a second [run.coupling] header would be
+        // a TOML error of its own).
+        let text = if extra.starts_with("[run.coupling]") {
+            format!("{extra}sweeps = \"device\"\n")
+        } else {
+            format!("{extra}[run.coupling]\nsweeps = \"device\"\n")
+        };
+        fs::write(&p, text).unwrap();
+        let name = format!("c{k}.toml");
+        fails_with(
+            &["newtonian", p.to_str().unwrap()],
+            &[name.as_str(), "run.coupling.sweeps = \"device\"", why],
+        );
+    }
+    let p = d.path().join("bad.toml");
+    fs::write(&p, "[run.coupling]\nsweeps = \"gpu\"\n").unwrap();
+    fails_with(&["newtonian", p.to_str().unwrap()], &["bad.toml", "sweeps"]);
+}
+
+#[test]
 fn config_with_wrong_type_is_named() {
     let d = common::tempdir();
     let p = d.path().join("c.toml");

@@ -139,7 +139,8 @@ fn paper_cases_differ_only_in_the_network_law() {
 
 /// `swimnet info CONFIG` says what a run of the config will hold before anything is built:
 /// the lattice's node and anchor counts (10⁵ nodes: 102 400 and 6 300, the boundary of
-/// 32 × 32 faces on 100 layers), the anchor solve each kind of machine takes, and the
+/// 32 × 32 faces on 100 layers), the anchor solve and the coupling sweeps each kind of
+/// machine takes, and the
 /// memory estimate (the bench's); a missing file is refused with its name.
 #[test]
 fn info_reports_what_a_config_will_hold() {
@@ -153,6 +154,8 @@ fn info_reports_what_a_config_will_hold() {
     assert_eq!(r["anchors"].as_f64(), Some(6_300.0));
     assert_eq!(r["anchor_solver_on_cpu_or_software_gpu"], "iterative");
     assert_eq!(r["anchor_solver_on_hardware_f64_gpu"], "iterative");
+    // (the dense anchor inverse would take 2.9 GB: the sweeps stay on the host.)
+    assert_eq!(r["sweeps_on_hardware_f64_gpu"], "host");
     let loaded = LoadedConfig::from_file(&cfg).unwrap();
     let expected = swimnet::sim::resources::Sizes::from_config(&loaded.config).bytes();
     assert_eq!(r["memory_estimate_bytes"].as_f64(), Some(expected));
@@ -161,6 +164,14 @@ fn info_reports_what_a_config_will_hold() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["run"]["anchors"].as_f64(), Some(264.0));
     assert_eq!(v["run"]["anchor_solver_on_hardware_f64_gpu"], "dense");
+    assert_eq!(v["run"]["sweeps_on_hardware_f64_gpu"], "device");
+    // 3 120 anchors: dense on a hardware GPU too, where the sweeps run on the device (with
+    // the sweeps on the host, conjugate gradients there from 1 000 anchors on).
+    let large = dir.join("large_lattice.toml");
+    let o = common::swimnet(&["info", large.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["run"]["anchor_solver_on_hardware_f64_gpu"], "dense");
+    assert_eq!(v["run"]["sweeps_on_hardware_f64_gpu"], "device");
     // Without a config: no run report.
     let o = common::swimnet(&["info", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();

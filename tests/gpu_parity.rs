@@ -246,9 +246,20 @@ atol = 1e-7
     let d = common::tempdir();
     let cfg = d.path().join("c.toml");
     std::fs::write(&cfg, text).unwrap();
+    // And with the coupling sweeps on the device.
+    let cfg_device = d.path().join("device.toml");
+    std::fs::write(
+        &cfg_device,
+        format!("{text}[run.coupling]\nsweeps = \"device\"\n"),
+    )
+    .unwrap();
     let mut sums = Vec::new();
-    for backend in ["cpu", "gpu"] {
-        let out = d.path().join(backend);
+    for (name, backend, cfg) in [
+        ("cpu", "cpu", &cfg),
+        ("gpu", "gpu", &cfg),
+        ("gpu_sweeps", "gpu", &cfg_device),
+    ] {
+        let out = d.path().join(name);
         let o = common::swimnet(&[
             "run",
             cfg.to_str().unwrap(),
@@ -266,6 +277,9 @@ atol = 1e-7
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
                 .unwrap();
+        let log = std::fs::read_to_string(out.join("run.log")).unwrap();
+        let on_device = log.contains("coupling sweeps: on the device");
+        assert_eq!(on_device, name == "gpu_sweeps", "{name}: {log}");
         sums.push(v);
     }
     assert!(
@@ -286,13 +300,13 @@ atol = 1e-7
         "max_speed_norm",
         "mean_pe_fN_um",
     ] {
-        let (a, b) = (
-            sums[0][key].as_f64().unwrap(),
-            sums[1][key].as_f64().unwrap(),
-        );
-        let rel = (a - b).abs() / a.abs().max(1e-300);
-        eprintln!("{key}: cpu {a} gpu {b} ({rel:.2e})");
-        assert!(rel < 1e-8, "{key}: cpu {a} gpu {b}");
+        let a = sums[0][key].as_f64().unwrap();
+        for (name, v) in [("gpu", &sums[1]), ("gpu, sweeps on the device", &sums[2])] {
+            let b = v[key].as_f64().unwrap();
+            let rel = (a - b).abs() / a.abs().max(1e-300);
+            eprintln!("{key}: cpu {a} {name} {b} ({rel:.2e})");
+            assert!(rel < 1e-8, "{key}: cpu {a} {name} {b}");
+        }
     }
 }
 
@@ -726,13 +740,29 @@ fn coupling_sweeps_on_the_device_match_the_host() {
         g.dynamics.eval(1e-6, &moved, &mut dg).unwrap();
         let d = g.dynamics.eval.transfers().unwrap() - t0;
         let s = g.dynamics.last.iterations as u64;
+        let after = g.dynamics.system.stats;
+        assert_eq!(after.device - before, s - 1, "{flow}: swept on the device");
         assert_eq!(
-            g.dynamics.system.stats.device - before,
-            s - 1,
-            "{flow}: swept on the device"
+            after.device_predictions, 1,
+            "{flow}: f_A predicted on the device"
+        );
+        // The same state on the CPU, from the same warm start: the anchor forces predicted
+        // from the previous tractions (on the device there too), then the sweeps.
+        cpu.dynamics.eval(1e-6, &moved, &mut dy).unwrap();
+        let reference = &cpu.dynamics.last;
+        let got = &g.dynamics.last;
+        assert_eq!(
+            got.iterations, reference.iterations,
+            "{flow}: sweeps, moved"
+        );
+        let moved_err = worst(&got.node_velocity, &reference.node_velocity) / vmax;
+        let du = rel(got.velocity, reference.velocity);
+        assert!(
+            moved_err <= 1e-12 && du <= 1e-12,
+            "{flow}, moved: node velocities {moved_err:.3e}, U {du:.3e}"
         );
         let extra = u64::from(flow == "all");
-        eprintln!("  moved state: {s} sweeps, {d:?}");
+        eprintln!("  moved state: {s} sweeps, node velocities {moved_err:.2e}, U {du:.2e}; {d:?}");
         assert_eq!(d.submissions, s + 5 + extra, "{flow}: {d:?}");
         let n = g.dynamics.layout.nodes as u64;
         let na = g.dynamics.system.anchors.len() as u64;

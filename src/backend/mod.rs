@@ -241,6 +241,19 @@ pub trait Evaluator: Send + Sync {
         None
     }
 
+    /// The anchor half of one sweep where the evaluator is (as for
+    /// [`Evaluator::coupling_sweeps`]): `fa` receives the anchor forces that hold the anchors
+    /// at rest against the velocity of the tractions `traction` (at the swimmer's nodes)
+    /// and of the known forces. None: not done here (the caller solves itself).
+    fn anchor_forces(
+        &self,
+        _problem: &SweepProblem,
+        _traction: &[DVec3],
+        _fa: &mut [DVec3],
+    ) -> Option<crate::error::Result<()>> {
+        None
+    }
+
     /// The dense block B with u(target_i) = Σ_n B[3i+a, 3n+b] f_n[b], written row-major into
     /// `out` with leading dimension `ld` ≥ 3·nodes (rows 3 per target). Entries outside the
     /// block's columns are left alone.

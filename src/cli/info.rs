@@ -26,6 +26,10 @@ fn config_report(cfg: &LoadedConfig) -> serde_json::Value {
     let sizes = Sizes::from_config(&cfg.config);
     let choice = cfg.config.run.coupling.anchor_solver;
     let anchors = sizes.anchors as usize;
+    // On a hardware f64 GPU `auto` sweeps on the device, and the anchor block then stays
+    // dense by the host's rule (its inverse is applied there).
+    let device_sweeps = cfg.config.run.coupling.sweeps.wants_device(true);
+    let hardware_dense = choice.is_dense_with(anchors, !device_sweeps);
     serde_json::json!({
         "config": cfg.source,
         "swimmer_nodes": sizes.swimmer_nodes,
@@ -33,7 +37,8 @@ fn config_report(cfg: &LoadedConfig) -> serde_json::Value {
         "links": sizes.links,
         "anchors": sizes.anchors,
         "anchor_solver_on_cpu_or_software_gpu": solver(choice.is_dense(anchors)),
-        "anchor_solver_on_hardware_f64_gpu": solver(choice.is_dense_with(anchors, true)),
+        "anchor_solver_on_hardware_f64_gpu": solver(hardware_dense),
+        "sweeps_on_hardware_f64_gpu": if device_sweeps && hardware_dense && anchors > 0 { "device" } else { "host" },
         "memory_estimate_bytes": sizes.bytes(),
         "memory_available_bytes": available_bytes(),
     })
@@ -84,14 +89,15 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         let gib = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN) / 1024f64.powi(3);
         let count = |k: &str| r[k].as_f64().unwrap_or(0.0);
         outln!(
-            "{}: {:.0} swimmer nodes, {:.0} network nodes, at most {:.0} links, {:.0} anchors (anchor solve: {} on the CPU or a software GPU, {} on a hardware f64 GPU)",
+            "{}: {:.0} swimmer nodes, {:.0} network nodes, at most {:.0} links, {:.0} anchors (anchor solve: {} on the CPU or a software GPU, {} on a hardware f64 GPU, coupling sweeps there on the {})",
             r["config"].as_str().unwrap_or(""),
             count("swimmer_nodes"),
             count("network_nodes"),
             count("links"),
             count("anchors"),
             r["anchor_solver_on_cpu_or_software_gpu"].as_str().unwrap_or(""),
-            r["anchor_solver_on_hardware_f64_gpu"].as_str().unwrap_or("")
+            r["anchor_solver_on_hardware_f64_gpu"].as_str().unwrap_or(""),
+            r["sweeps_on_hardware_f64_gpu"].as_str().unwrap_or("")
         );
         let available = if r["memory_available_bytes"].is_null() {
             "unknown".to_string()

@@ -25,8 +25,11 @@ use crate::kernel::cortez2005::point_block;
 /// the 3 120 anchors of configs/large_lattice.toml) and the iterative solve beyond.
 pub const DENSE_AUTO_LIMIT_BYTES: f64 = 1.5e9;
 
-/// `auto` on a hardware GPU that iterates itself (f64) takes conjugate gradients from this
-/// many anchors on. Why (counted, not yet timed on a hardware GPU; `scripts/device_check.sh`
+/// `auto` on a hardware GPU that iterates itself (f64) and whose coupling sweeps run on the
+/// host (`run.coupling.sweeps = "host"`) takes conjugate gradients from this many anchors on;
+/// where the sweeps run on the device (`auto` there) the anchors' inverse is kept on the
+/// device and applied from its memory, and the host's rule ([`DENSE_AUTO_LIMIT_BYTES`])
+/// holds. Why (counted, not yet timed on a hardware GPU; `scripts/device_check.sh`
 /// benches both): a dense solve reads its 8·(3N_A)² bytes of factors from host memory, 72 MB
 /// at 1 000 anchors (≈ 7 ms at 10 GB/s), at every solve, two to four per right-hand side;
 /// the device's iteration costs about ten products of N_A² interactions (10⁷: ≈ 0.1 ms at

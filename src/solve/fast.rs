@@ -328,6 +328,14 @@ impl CoupledSystem {
         traction: &[DVec3],
     ) -> Result<()> {
         if let Some(solver) = &self.anchor_solver {
+            if self.device_sweeps {
+                let problem = self.sweep_problem(&sc.anchors_sw, &sc.u0_anchor, rotation);
+                if let Some(done) = eval.anchor_forces(&problem, traction, &mut sc.fa_sw) {
+                    done?;
+                    self.stats.device_predictions += 1;
+                    return Ok(());
+                }
+            }
             let anchors = AnchorSide {
                 solver,
                 positions: &sc.anchors_sw,
@@ -372,6 +380,24 @@ impl CoupledSystem {
         self.operator.apply(&b)
     }
 
+    /// What the device's sweeps need of this instant.
+    fn sweep_problem<'a>(
+        &'a self,
+        anchors: &'a [DVec3],
+        known: &'a [DVec3],
+        rotation: DMat3,
+    ) -> crate::backend::SweepProblem<'a> {
+        crate::backend::SweepProblem {
+            surface: &self.model.surface,
+            anchors,
+            known,
+            rotation,
+            surface_epsilon: self.model.epsilon,
+            node_epsilon: self.node_epsilon,
+            viscosity: self.model.viscosity,
+        }
+    }
+
     /// Block Gauss–Seidel between the swimmer (unknowns `x`, corrected in place) and the
     /// anchors (f_A in the scratch), until the relative change of f_A meets the tolerance:
     /// on the evaluator's device where it keeps the inverses and takes this right-hand side
@@ -388,15 +414,7 @@ impl CoupledSystem {
             return Ok((0, CouplingStop::NoAnchors));
         };
         if self.device_sweeps {
-            let problem = crate::backend::SweepProblem {
-                surface: &self.model.surface,
-                anchors: &sc.anchors_sw,
-                known: &sc.u0_anchor,
-                rotation,
-                surface_epsilon: self.model.epsilon,
-                node_epsilon: self.node_epsilon,
-                viscosity: self.model.viscosity,
-            };
+            let problem = self.sweep_problem(&sc.anchors_sw, &sc.u0_anchor, rotation);
             let mut judge = StopTest::new(&self.params);
             let mut decide =
                 |diff: f64, norm: f64| judge.after_sweep(diff, norm).map(|s| s.is_some());

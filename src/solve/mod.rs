@@ -182,6 +182,8 @@ pub struct CouplingStats {
     pub exact: u64,
     /// Corrections made by sweeps on the device.
     pub device: u64,
+    /// Anchor forces predicted from the previous tractions on the device.
+    pub device_predictions: u64,
     /// Instants by why their iteration stopped.
     pub no_anchors: u64,
     pub converged: u64,

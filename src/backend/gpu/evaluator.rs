@@ -71,6 +71,52 @@ impl GpuEvaluator {
         }
     }
 
+    /// The sweeps (or, without `decide`, the anchor half of one) on the device, where the
+    /// inverses are kept, they fit this problem and no anchor is near the surface.
+    fn sweep_on_device(
+        &self,
+        problem: &SweepProblem,
+        x: &mut [f64],
+        fa: &mut [DVec3],
+        decide: Option<&mut dyn FnMut(f64, f64) -> Result<bool>>,
+    ) -> Option<Result<()>> {
+        if self.has_failed() {
+            return None;
+        }
+        let sweep = self.sweep.as_ref()?;
+        let kept = self.operators.lock().unwrap_or_else(|e| e.into_inner());
+        let ops = kept.as_ref()?;
+        if !DeviceSweep::matches(ops, problem, x) {
+            return None;
+        }
+        // The near-field corrections at the anchors are the host's: sweep there while an
+        // anchor is near the surface.
+        let mut near = Vec::new();
+        for &a in problem.anchors {
+            problem.surface.near_elements(a, &mut near);
+            if !near.is_empty() {
+                return None;
+            }
+        }
+        match sweep.run(
+            &self.device,
+            &self.point_sums,
+            &self.far_forces,
+            ops,
+            problem,
+            x,
+            fa,
+            decide,
+        ) {
+            Ok(()) => Some(Ok(())),
+            Err(e @ crate::Error::Gpu(_)) => {
+                self.fail("coupling sweeps", e);
+                None
+            }
+            Err(e) => Some(Err(e)),
+        }
+    }
+
     /// The far rule of every element at every target, on the device: the nodal density goes
     /// up, the far-rule forces are made there (shaders/far_forces.wgsl).
     fn surface_far(
@@ -230,41 +276,28 @@ impl Evaluator for GpuEvaluator {
         fa: &mut [DVec3],
         decide: &mut dyn FnMut(f64, f64) -> Result<bool>,
     ) -> Option<Result<()>> {
-        if self.has_failed() {
-            return None;
+        self.sweep_on_device(problem, x, fa, Some(decide))
+    }
+
+    fn anchor_forces(
+        &self,
+        problem: &SweepProblem,
+        traction: &[DVec3],
+        fa: &mut [DVec3],
+    ) -> Option<Result<()>> {
+        let dim = self
+            .operators
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .as_ref()?
+            .swimmer
+            .rows;
+        // The tractions as the swimmer's unknowns (the rigid-body ones are not read).
+        let mut x = vec![0.0; dim];
+        for (k, t) in traction.iter().enumerate().take(dim / 3) {
+            x[3 * k..3 * k + 3].copy_from_slice(&t.to_array());
         }
-        let sweep = self.sweep.as_ref()?;
-        let kept = self.operators.lock().unwrap_or_else(|e| e.into_inner());
-        let ops = kept.as_ref()?;
-        if !DeviceSweep::matches(ops, problem, x) {
-            return None;
-        }
-        // The near-field corrections at the anchors are the host's: sweep there while an
-        // anchor is near the surface.
-        let mut near = Vec::new();
-        for &a in problem.anchors {
-            problem.surface.near_elements(a, &mut near);
-            if !near.is_empty() {
-                return None;
-            }
-        }
-        match sweep.run(
-            &self.device,
-            &self.point_sums,
-            &self.far_forces,
-            ops,
-            problem,
-            x,
-            fa,
-            decide,
-        ) {
-            Ok(()) => Some(Ok(())),
-            Err(e @ crate::Error::Gpu(_)) => {
-                self.fail("coupling sweeps", e);
-                None
-            }
-            Err(e) => Some(Err(e)),
-        }
+        self.sweep_on_device(problem, &mut x, fa, None)
     }
 
     fn surface_velocities(

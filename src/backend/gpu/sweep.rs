@@ -142,6 +142,8 @@ impl DeviceSweep {
     /// Sweeps from the swimmer's unknowns `x` and the anchor forces `fa` (swimmer frame)
     /// until `decide(|Δf_A|², |f_A|²)` says stop (or fails); then `x` and `fa` hold what
     /// the host's loop would hold at that stop. Nothing is written to them on an error.
+    /// Without `decide`, only the anchor half of one sweep: `fa` receives the anchor forces
+    /// that hold the anchors against the tractions in `x` (x is left alone).
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &self,
@@ -152,7 +154,7 @@ impl DeviceSweep {
         problem: &SweepProblem,
         x: &mut [f64],
         fa: &mut [DVec3],
-        decide: &mut dyn FnMut(f64, f64) -> Result<bool>,
+        mut decide: Option<&mut dyn FnMut(f64, f64) -> Result<bool>>,
     ) -> Result<()> {
         if dev.is_lost() {
             return Err(Error::Gpu("the GPU device is lost".into()));
@@ -292,6 +294,7 @@ impl DeviceSweep {
             [[&u_pack, &xb[0], &density4], [&u_pack, &xb[1], &density4]];
         let add: [[&dyn Bindable; 4]; 2] =
             [[&u_add, &xb[0], &dx, &xb[1]], [&u_add, &xb[1], &dx, &xb[0]]];
+        let half = decide.is_none();
         let sweep = |j: usize| -> Vec<Pass> {
             let mut v: Vec<Pass> = vec![(&self.pack, &pack[j][..], groups(ns))];
             v.push((tables.pipeline, &expand[..], (tables.groups, 1)));
@@ -309,6 +312,9 @@ impl DeviceSweep {
             );
             v.push((&self.finish, &finish[..], groups(na)));
             v.push((&self.norms, &norms[..], (1, 1)));
+            if half {
+                return v;
+            }
             v.extend(
                 back_sums
                     .iter()
@@ -324,6 +330,17 @@ impl DeviceSweep {
             v.push((&self.add, &add[j][..], groups(dim)));
             v
         };
+        let read_fa = |bytes: &[u8], fa: &mut [DVec3]| {
+            let f = p.values(bytes);
+            for (k, fk) in fa.iter_mut().enumerate() {
+                *fk = DVec3::new(f[4 * k], f[4 * k + 1], f[4 * k + 2]);
+            }
+        };
+        let Some(decide) = decide.as_mut() else {
+            let bytes = dev.run_passes(&sweep(0), &fa4, na as u64 * stride)?;
+            read_fa(&bytes, fa);
+            return Ok(());
+        };
         let mut j = 0;
         loop {
             let bytes = dev.run_passes(&sweep(j), &s, 2 * p.size() as u64)?;
@@ -338,10 +355,7 @@ impl DeviceSweep {
                     ],
                 )?;
                 x.copy_from_slice(&p.values(&back[0]));
-                let f = p.values(&back[1]);
-                for (k, fk) in fa.iter_mut().enumerate() {
-                    *fk = DVec3::new(f[4 * k], f[4 * k + 1], f[4 * k + 2]);
-                }
+                read_fa(&back[1], fa);
                 return Ok(());
             }
             j = 1 - j;
