@@ -3,7 +3,8 @@
 # tests, the backend benches, `swimnet bench` on both backends, and the right-hand side of
 # the three large networks (10⁴, 3.2·10⁴, 10⁵ nodes: time, memory estimate, host↔device
 # bytes and submissions per right-hand side) on the GPU and the CPU, and the GPU's anchor
-# solve dense against iterative (device conjugate gradients); the figures go to $OUT
+# solve dense against iterative (device conjugate gradients) and the coupling sweeps on the
+# device against the host's; the figures go to $OUT
 # (default ./device-figures). Meant to finish within 8 minutes: each later step is skipped
 # once 7 minutes have passed (see $OUT/skipped.txt). Run from the repository root.
 set -uo pipefail
@@ -30,16 +31,18 @@ for backend in gpu cpu; do
     echo "$backend $cfg rc=$? at ${SECONDS} s"; cat "$OUT/rhs_${cfg}_${backend}.json"
   done
 done
-# The anchor solve on the GPU, dense (factors on the host) against conjugate gradients on
-# the device: what `auto` chooses on a hardware GPU from 1 000 anchors on
-# (solve::anchors::DEVICE_ITERATIVE_FROM_ANCHORS) should be the faster one.
+# Where the coupling sweeps run on the GPU: on the device with both inverses kept there
+# (what `auto` takes on a hardware f64 GPU), on the host with the dense anchor solve, on the
+# host with the anchors' conjugate gradients on the device (what `auto` took before, from
+# 1 000 anchors on: solve::anchors::DEVICE_ITERATIVE_FROM_ANCHORS).
 for cfg in lattice_1e4 large_lattice; do
-  for solver in dense iterative; do
-    if [ "$SECONDS" -gt 450 ]; then echo "gpu $cfg $solver: skipped at ${SECONDS} s" >> "$OUT/skipped.txt"; continue; fi
-    printf '\n[run.coupling]\nanchor_solver = "%s"\n' "$solver" | cat "configs/$cfg.toml" - > "$OUT/${cfg}_${solver}.toml"
-    timeout 60 ./target/release/swimnet bench "$OUT/${cfg}_${solver}.toml" --backend gpu --rhs-only --repeat 3 --json \
-      > "$OUT/rhs_${cfg}_gpu_${solver}.json" 2> "$OUT/rhs_${cfg}_gpu_${solver}.err"
-    echo "gpu $cfg $solver rc=$? at ${SECONDS} s"; cat "$OUT/rhs_${cfg}_gpu_${solver}.json"
+  for variant in device:dense host:dense host:iterative; do
+    sweeps="${variant%%:*}"; solver="${variant##*:}"
+    if [ "$SECONDS" -gt 450 ]; then echo "gpu $cfg $variant: skipped at ${SECONDS} s" >> "$OUT/skipped.txt"; continue; fi
+    printf '\n[run.coupling]\nanchor_solver = "%s"\nsweeps = "%s"\n' "$solver" "$sweeps" | cat "configs/$cfg.toml" - > "$OUT/${cfg}_${sweeps}_${solver}.toml"
+    timeout 60 ./target/release/swimnet bench "$OUT/${cfg}_${sweeps}_${solver}.toml" --backend gpu --rhs-only --repeat 3 --json \
+      > "$OUT/rhs_${cfg}_gpu_${sweeps}_${solver}.json" 2> "$OUT/rhs_${cfg}_gpu_${sweeps}_${solver}.err"
+    echo "gpu $cfg sweeps $sweeps, anchors $solver rc=$? at ${SECONDS} s"; cat "$OUT/rhs_${cfg}_gpu_${sweeps}_${solver}.json"
   done
 done
 cat "$OUT/skipped.txt" 2>/dev/null || true

@@ -280,6 +280,8 @@ atol = 1e-7
         let log = std::fs::read_to_string(out.join("run.log")).unwrap();
         let on_device = log.contains("coupling sweeps: on the device");
         assert_eq!(on_device, name == "gpu_sweeps", "{name}: {log}");
+        let sweeps = if on_device { "device" } else { "host" };
+        assert_eq!(v["coupling_sweeps"], sweeps, "{name}");
         sums.push(v);
     }
     assert!(

@@ -63,7 +63,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             sizes.network_nodes,
             sizes.anchors,
             if dense_anchors {
-                "their dense factors counted (a hardware GPU may iterate instead)"
+                "their dense factors counted (a hardware GPU with the sweeps on the host may iterate instead)"
             } else {
                 "solved iteratively"
             }
@@ -131,6 +131,11 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     } else {
         None
     };
+    let sweeps = if sim.dynamics.system.device_sweeps {
+        "device"
+    } else {
+        "host"
+    };
     if a.rhs_only {
         let v = serde_json::json!({
             "backend": sim.dynamics.eval.name(),
@@ -138,6 +143,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             "network_nodes": sim.dynamics.layout.nodes,
             "anchors": sim.dynamics.system.anchors.len(),
             "anchor_solver": sim.dynamics.system.anchor_solver_name(),
+            "sweeps": sweeps,
             "anchor_iterations_per_solve": anchor_iterations_per_solve,
             "memory_estimate_bytes": memory,
             "setup_s": setup_s,
@@ -149,7 +155,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             outln!("{v}");
         } else {
             outln!(
-                "  set-up {setup_s:.2} s; anchor solve: {}",
+                "  set-up {setup_s:.2} s; anchor solve: {}; coupling sweeps on the {sweeps}",
                 v["anchor_solver"].as_str().unwrap_or("")
             );
             outln!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations{})",
@@ -227,6 +233,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "network_nodes": sim.dynamics.layout.nodes,
         "anchors": sim.dynamics.system.anchors.len(),
         "anchor_solver": sim.dynamics.system.anchor_solver_name(),
+        "sweeps": sweeps,
         "anchor_iterations_per_solve": anchor_iterations_per_solve,
         "memory_estimate_bytes": memory,
         "setup_s": setup_s,

@@ -30,6 +30,9 @@ pub struct Summary {
     pub backend: String,
     pub anchor_flow: AnchorFlow,
     pub precision: String,
+    /// Where the coupling sweeps ran: "host" or "device" (`run.coupling.sweeps`).
+    #[serde(default)]
+    pub coupling_sweeps: String,
     pub newtonian: NewtonianRef,
     /// Normalized speed, extremes until the swimmer broke free (null before the first row).
     pub min_speed_norm: Option<f64>,
@@ -132,6 +135,7 @@ mod tests {
             backend: "cpu".into(),
             anchor_flow: AnchorFlow::AnchorsAndSwimmer,
             precision: "f64".into(),
+            coupling_sweeps: "host".into(),
             newtonian: NewtonianRef {
                 key: "k".into(),
                 speed_um_s: 12.0,
