@@ -680,9 +680,10 @@ fn conjugate_gradients_on_the_device_match_the_host() {
 /// kept there, one submission per sweep) against the host's sweeps with the CPU's sums, both
 /// readings of equation (13), every correction by the whole inverse on both sides (the
 /// host's reduced basis off): f64 to 1e-12 relative on every node velocity and on U, Ω_B,
-/// Ω_F, the same number of sweeps. At a moved state: s + 5 submissions for s sweeps (one
-/// more where f_A's flow reaches the free nodes) against 2 s + 3 on the host, and per sweep
-/// only the two norms of the stop test come back. The swimmer is turned against the lab.
+/// Ω_F, the same number of sweeps. At a moved state: s + 4 submissions for s sweeps (one
+/// more where f_A's flow reaches the free nodes) against 2 s + 3 on the host (the first
+/// swimmer solve is in the first sweep's submission), and per sweep only the two norms of
+/// the stop test come back. The swimmer is turned against the lab.
 #[test]
 fn coupling_sweeps_on_the_device_match_the_host() {
     let Some(probe) = gpu(Precision::F64) else {
@@ -765,17 +766,63 @@ fn coupling_sweeps_on_the_device_match_the_host() {
         );
         let extra = u64::from(flow == "all");
         eprintln!("  moved state: {s} sweeps, node velocities {moved_err:.2e}, U {du:.2e}; {d:?}");
-        assert_eq!(d.submissions, s + 5 + extra, "{flow}: {d:?}");
+        // The known sums, the prediction, the first solve with the sweeps (one each), x and
+        // f_A read back, the free nodes' surface sum (and their point sum with f_A).
+        assert_eq!(d.submissions, s + 4 + extra, "{flow}: {d:?}");
         let n = g.dynamics.layout.nodes as u64;
         let na = g.dynamics.system.anchors.len() as u64;
         let ns = g.dynamics.system.model.nodes().len() as u64;
-        // Down: the node-sized results of the sums outside the sweeps, 16 bytes per sweep,
-        // x and f_A once.
-        let down = 32 * (2 * n + 2 * ns + na) + 16 * s + 8 * (3 * ns + 7) + 32 * na;
+        // Down: the node-sized results of the sums outside the sweeps (the known sums, the
+        // free nodes'), f_A predicted, 16 bytes per sweep, x and f_A once.
+        let down = 32 * (2 * n + ns + na) + 32 * na + 16 * s + 8 * (3 * ns + 7) + 32 * na;
         assert!(
             d.bytes_down <= down,
             "{flow}: {} bytes down > {down}",
             d.bytes_down
         );
     }
+}
+
+/// With an anchor inside the swimmer's near-field bound (whose quadrature is the host's) the
+/// device declines the sweeps and the host sweeps instead: the same velocities as the CPU.
+#[test]
+fn device_sweeps_leave_a_swimmer_near_the_anchors_to_the_host() {
+    let Some(probe) = gpu(Precision::F64) else {
+        return;
+    };
+    drop(probe);
+    let exact = "basis_tolerance = 0.0";
+    let (mut cpu, mut y) = inside_lattice_with("cpu", "auto", "all", "dense", exact);
+    // Moved across to the pore next to an anchored face (y = lo): its anchors are within
+    // the near bound of the body.
+    let (lo, _) = cpu.network_box.unwrap();
+    let s = cpu
+        .cfg
+        .config
+        .network
+        .spacing_or_default(cpu.cfg.config.swimmer.body_radius);
+    let mut c = cpu.dynamics.layout.view(&y).centre();
+    c.y = lo.y + 0.5 * s;
+    cpu.dynamics.layout.view_mut(&mut y).set_centre(c);
+    let mut dy = vec![0.0; y.len()];
+    cpu.dynamics.eval(0.0, &y, &mut dy).unwrap();
+    let reference = cpu.dynamics.last.clone();
+    let coupling = format!("{exact}\nsweeps = \"device\"");
+    let (mut g, _) = inside_lattice_with("gpu", "f64", "all", "dense", &coupling);
+    assert!(g.dynamics.system.device_sweeps);
+    let mut dg = vec![0.0; y.len()];
+    g.dynamics.eval(0.0, &y, &mut dg).unwrap();
+    let stats = g.dynamics.system.stats;
+    assert_eq!(stats.device, 0, "swept on the host: {stats:?}");
+    assert!(stats.exact > 0, "{stats:?}");
+    let got = &g.dynamics.last;
+    let vmax = reference
+        .node_velocity
+        .iter()
+        .map(|v| v.length())
+        .fold(0.0, f64::max);
+    let node = worst(&got.node_velocity, &reference.node_velocity) / vmax;
+    let du = (got.velocity - reference.velocity).length() / reference.velocity.length();
+    eprintln!("near the anchors: node velocities {node:.2e}, U {du:.2e}");
+    assert!(node <= 1e-12 && du <= 1e-12, "node {node:.3e}, U {du:.3e}");
 }

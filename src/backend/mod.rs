@@ -225,12 +225,14 @@ pub trait Evaluator: Send + Sync {
         false
     }
 
-    /// The swimmer–anchor Gauss–Seidel sweeps run where the evaluator is, from the swimmer's
-    /// unknowns `x` and the anchor forces `fa` (swimmer frame), until `decide(|Δf_A|²,
-    /// |f_A|²)` (called after each sweep's anchor update) says stop or fails; `x` and `fa`
-    /// then hold what the host's iteration holds at that stop (every correction by the
-    /// whole inverse). None: not done here for this right-hand side (nothing kept, an anchor
-    /// near the surface, the device failed) — the caller sweeps itself, `decide` afresh.
+    /// The first swimmer solve and the swimmer–anchor Gauss–Seidel sweeps where the
+    /// evaluator is: `x` holds on entry the swimmer system's right-hand side without the
+    /// anchors' flow (that of the anchor forces `fa`, swimmer frame, is added there), and
+    /// the sweeps go on until `decide(|Δf_A|², |f_A|²)` (called after each sweep's anchor
+    /// update) says stop or fails; `x` (the swimmer's unknowns) and `fa` then hold what the
+    /// host's iteration holds at that stop (every correction by the whole inverse). None:
+    /// not done here for this right-hand side (nothing kept, an anchor near the surface,
+    /// the device failed) — the caller solves and sweeps itself, `decide` afresh.
     fn coupling_sweeps(
         &self,
         _problem: &SweepProblem,

@@ -216,8 +216,17 @@ impl CoupledSystem {
         if warm.traction.len() == self.model.nodes().len() {
             self.predict_anchor_forces(sc, eval, r, &warm.traction)?;
         }
-        let mut x = self.full_solve(sc, eval, inst);
-        let (iterations, stop) = match self.couple(sc, eval, r, &mut x) {
+        // The first swimmer solve and the sweeps on the evaluator's device where it takes
+        // them, else here.
+        let mut x = Vec::new();
+        let coupled = match self.couple_on_device(sc, eval, inst, &mut x) {
+            Some(done) => done,
+            None => {
+                x = self.full_solve(sc, eval, inst);
+                self.couple(sc, eval, r, &mut x)
+            }
+        };
+        let (iterations, stop) = match coupled {
             Ok(done) => done,
             Err(e) => {
                 self.stats.record(CouplingStop::IterationLimit);
@@ -398,11 +407,44 @@ impl CoupledSystem {
         }
     }
 
+    /// The first swimmer solve and the coupling sweeps on the evaluator's device
+    /// ([`Evaluator::coupling_sweeps`]), the swimmer's unknowns into `x`: None where the
+    /// sweeps run here (nothing kept there, or the device declines this right-hand side).
+    fn couple_on_device(
+        &mut self,
+        sc: &mut Scratch,
+        eval: &dyn Evaluator,
+        inst: &Instant,
+        x: &mut Vec<f64>,
+    ) -> Option<Result<(usize, CouplingStop)>> {
+        if !self.device_sweeps || self.anchors.is_empty() {
+            return None;
+        }
+        // b without the anchors' flow: the device adds it from f_A.
+        let rep_sw = inst.rotation.transpose() * inst.repulsion_total;
+        *x = self
+            .model
+            .rhs(Some(&sc.u0_swimmer), rep_sw, self.motor_torque);
+        let problem = self.sweep_problem(&sc.anchors_sw, &sc.u0_anchor, inst.rotation);
+        let mut judge = StopTest::new(&self.params);
+        let done = {
+            let mut decide =
+                |diff: f64, norm: f64| judge.after_sweep(diff, norm).map(|s| s.is_some());
+            eval.coupling_sweeps(&problem, x, &mut sc.fa_sw, &mut decide)?
+        };
+        self.stats.full += 1;
+        Some(done.map(|()| {
+            let stop = judge.stop.expect("the sweeps end at a stop");
+            let corrections = judge.iterations as u64 - 1;
+            self.stats.exact += corrections;
+            self.stats.device += corrections;
+            (judge.iterations, stop)
+        }))
+    }
+
     /// Block Gauss–Seidel between the swimmer (unknowns `x`, corrected in place) and the
-    /// anchors (f_A in the scratch), until the relative change of f_A meets the tolerance:
-    /// on the evaluator's device where it keeps the inverses and takes this right-hand side
-    /// ([`Evaluator::coupling_sweeps`]), else here. Returns the sweeps made and why they
-    /// stopped; an error at the iteration limit.
+    /// anchors (f_A in the scratch), until the relative change of f_A meets the tolerance.
+    /// Returns the sweeps made and why they stopped; an error at the iteration limit.
     fn couple(
         &mut self,
         sc: &mut Scratch,
@@ -413,20 +455,6 @@ impl CoupledSystem {
         let Some(solver) = &self.anchor_solver else {
             return Ok((0, CouplingStop::NoAnchors));
         };
-        if self.device_sweeps {
-            let problem = self.sweep_problem(&sc.anchors_sw, &sc.u0_anchor, rotation);
-            let mut judge = StopTest::new(&self.params);
-            let mut decide =
-                |diff: f64, norm: f64| judge.after_sweep(diff, norm).map(|s| s.is_some());
-            if let Some(done) = eval.coupling_sweeps(&problem, x, &mut sc.fa_sw, &mut decide) {
-                done?;
-                let stop = judge.stop.expect("the sweeps end at a stop");
-                let corrections = judge.iterations as u64 - 1;
-                self.stats.exact += corrections;
-                self.stats.device += corrections;
-                return Ok((judge.iterations, stop));
-            }
-        }
         // A correction may leave out a part of its right-hand side this small (in norm).
         let allowed = DISCARD_FRACTION * self.params.tolerance * self.velocity_scale;
         let ns = self.model.nodes().len();

@@ -139,11 +139,13 @@ impl DeviceSweep {
             && x.len() >= 3 * problem.surface.mesh.nodes.len()
     }
 
-    /// Sweeps from the swimmer's unknowns `x` and the anchor forces `fa` (swimmer frame)
-    /// until `decide(|Δf_A|², |f_A|²)` says stop (or fails); then `x` and `fa` hold what
-    /// the host's loop would hold at that stop. Nothing is written to them on an error.
-    /// Without `decide`, only the anchor half of one sweep: `fa` receives the anchor forces
-    /// that hold the anchors against the tractions in `x` (x is left alone).
+    /// The first swimmer solve, x = A_S⁻¹(b − (u_A, 0)) with b in `x` on entry (the swimmer
+    /// system's right-hand side without the anchors' flow) and u_A the velocity of the
+    /// anchor forces `fa` at the swimmer's nodes, then sweeps until `decide(|Δf_A|², |f_A|²)`
+    /// says stop (or fails); then `x` and `fa` hold what the host's loop would hold at that
+    /// stop. Nothing is written to them on an error. Without `decide`, only the anchor half
+    /// of one sweep: `fa` receives the anchor forces that hold the anchors against the
+    /// tractions in `x` (x is left alone).
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &self,
@@ -290,11 +292,49 @@ impl DeviceSweep {
             .zip(&ops.swimmer.blocks)
             .map(|(u, blk)| [u as &dyn Bindable, &blk.2, &db, &dx])
             .collect();
+        // The first solve: u_A of f_A, b − (u_A, 0) into dx, its solve into x buffer 1.
+        let start_parts: Vec<(Kept, SlotPart)> = anchor_chunks
+            .iter()
+            .map(|&c| {
+                let forces = SlotPart {
+                    slot: &fa4,
+                    offset: c.0 as u64 * stride,
+                    size: (c.1 - c.0) as u64 * stride,
+                };
+                (part(&anchors4, c), forces)
+            })
+            .collect();
+        let start_sums: Vec<[&dyn Bindable; 5]> = u_back
+            .iter()
+            .zip(&start_parts)
+            .map(|(u, (y, f))| [u as &dyn Bindable, &nodes4, y, f, &ua4])
+            .collect();
+        let start_add: [&dyn Bindable; 4] = [&u_add, &xb[0], &db, &dx];
+        let start_gemv: Vec<[&dyn Bindable; 4]> = u_gemv_s
+            .iter()
+            .zip(&ops.swimmer.blocks)
+            .map(|(u, blk)| [u as &dyn Bindable, &blk.2, &dx, &xb[1]])
+            .collect();
         let pack: [[&dyn Bindable; 3]; 2] =
             [[&u_pack, &xb[0], &density4], [&u_pack, &xb[1], &density4]];
         let add: [[&dyn Bindable; 4]; 2] =
             [[&u_add, &xb[0], &dx, &xb[1]], [&u_add, &xb[1], &dx, &xb[0]]];
         let half = decide.is_none();
+        let first_solve = || -> Vec<Pass> {
+            let mut v: Vec<Pass> = start_sums
+                .iter()
+                .map(|b| (sums.pipeline(), &b[..], groups(ns)))
+                .collect();
+            v.push((&self.correct, &correct[..], groups(dim)));
+            v.push((&self.add, &start_add[..], groups(dim)));
+            v.extend(
+                start_gemv
+                    .iter()
+                    .zip(&ops.swimmer.blocks)
+                    .map(|(b, blk)| (&self.gemv, &b[..], (blk.1 as u32, 1))),
+            );
+            v
+        };
         let sweep = |j: usize| -> Vec<Pass> {
             let mut v: Vec<Pass> = vec![(&self.pack, &pack[j][..], groups(ns))];
             v.push((tables.pipeline, &expand[..], (tables.groups, 1)));
@@ -341,9 +381,13 @@ impl DeviceSweep {
             read_fa(&bytes, fa);
             return Ok(());
         };
-        let mut j = 0;
+        // x buffer 0 holds b; the first solve puts x into buffer 1, where the sweeps start.
+        let mut j = 1;
+        let mut passes = first_solve();
         loop {
-            let bytes = dev.run_passes(&sweep(j), &s, 2 * p.size() as u64)?;
+            passes.extend(sweep(j));
+            let bytes = dev.run_passes(&passes, &s, 2 * p.size() as u64)?;
+            passes.clear();
             let v = p.values(&bytes);
             if decide(v[0], v[1])? {
                 let enc = dev.device.create_command_encoder(&Default::default());
