@@ -156,6 +156,10 @@ fn info_reports_what_a_config_will_hold() {
     assert_eq!(r["anchor_solver_on_hardware_f64_gpu"], "iterative");
     // (the dense anchor inverse would take 2.9 GB: the sweeps stay on the host.)
     assert_eq!(r["sweeps_on_hardware_f64_gpu"], "host");
+    assert_eq!(
+        r["device_inverses_bytes_on_hardware_f64_gpu"].as_f64(),
+        Some(0.0)
+    );
     let loaded = LoadedConfig::from_file(&cfg).unwrap();
     let expected = swimnet::sim::resources::Sizes::from_config(&loaded.config).bytes();
     assert_eq!(r["memory_estimate_bytes"].as_f64(), Some(expected));
@@ -165,6 +169,13 @@ fn info_reports_what_a_config_will_hold() {
     assert_eq!(v["run"]["anchors"].as_f64(), Some(264.0));
     assert_eq!(v["run"]["anchor_solver_on_hardware_f64_gpu"], "dense");
     assert_eq!(v["run"]["sweeps_on_hardware_f64_gpu"], "device");
+    // The two inverses the sweeps keep there: (3 N_S + 7)² and (3 N_A)² doubles.
+    let ns = v["run"]["swimmer_nodes"].as_f64().unwrap();
+    let expected = 8.0 * ((3.0 * ns + 7.0).powi(2) + (3.0f64 * 264.0).powi(2));
+    assert_eq!(
+        v["run"]["device_inverses_bytes_on_hardware_f64_gpu"].as_f64(),
+        Some(expected)
+    );
     // 3 120 anchors: dense on a hardware GPU too, where the sweeps run on the device (with
     // the sweeps on the host, conjugate gradients there from 1 000 anchors on).
     let large = dir.join("large_lattice.toml");

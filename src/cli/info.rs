@@ -30,6 +30,14 @@ fn config_report(cfg: &LoadedConfig) -> serde_json::Value {
     // dense by the host's rule (its inverse is applied there).
     let device_sweeps = cfg.config.run.coupling.sweeps.wants_device(true);
     let hardware_dense = choice.is_dense_with(anchors, !device_sweeps);
+    let sweeps_there = device_sweeps && hardware_dense && anchors > 0;
+    // What the sweeps keep on such a device: the two explicit inverses, in f64.
+    let dim = 3.0 * sizes.swimmer_nodes + 7.0;
+    let inverses = if sweeps_there {
+        8.0 * (dim * dim + (3.0 * sizes.anchors).powi(2))
+    } else {
+        0.0
+    };
     serde_json::json!({
         "config": cfg.source,
         "swimmer_nodes": sizes.swimmer_nodes,
@@ -38,7 +46,8 @@ fn config_report(cfg: &LoadedConfig) -> serde_json::Value {
         "anchors": sizes.anchors,
         "anchor_solver_on_cpu_or_software_gpu": solver(choice.is_dense(anchors)),
         "anchor_solver_on_hardware_f64_gpu": solver(hardware_dense),
-        "sweeps_on_hardware_f64_gpu": if device_sweeps && hardware_dense && anchors > 0 { "device" } else { "host" },
+        "sweeps_on_hardware_f64_gpu": if sweeps_there { "device" } else { "host" },
+        "device_inverses_bytes_on_hardware_f64_gpu": inverses,
         "memory_estimate_bytes": sizes.bytes(),
         "memory_available_bytes": available_bytes(),
     })
@@ -108,6 +117,12 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             "  memory: about {:.2} GiB at its peak (estimated before allocating; dense anchor factors counted where the CPU rule takes them); available: {available}",
             gib(&r["memory_estimate_bytes"])
         );
+        if count("device_inverses_bytes_on_hardware_f64_gpu") > 0.0 {
+            outln!(
+                "  on a hardware f64 GPU the coupling sweeps keep {:.2} GiB of inverses on the device",
+                gib(&r["device_inverses_bytes_on_hardware_f64_gpu"])
+            );
+        }
     }
     Ok(())
 }
