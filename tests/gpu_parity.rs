@@ -430,6 +430,27 @@ fn kept_positions_are_reused_only_when_equal() {
 
 /// A simulation of a small lattice with the coarse swimmer a spacing and a half inside it, on
 /// `backend` in `precision`, and the state there.
+/// How far `got` is from `reference`: the largest node-velocity difference relative to the
+/// largest node velocity, and the relative differences of U, Ω_B, Ω_F.
+fn differences(
+    got: &swimnet::solve::CoupledSolution,
+    reference: &swimnet::solve::CoupledSolution,
+) -> [f64; 4] {
+    let vmax = reference
+        .node_velocity
+        .iter()
+        .map(|v| v.length())
+        .fold(0.0, f64::max);
+    assert!(vmax > 0.0);
+    let rel = |a: DVec3, b: DVec3| (a - b).length() / b.length();
+    [
+        worst(&got.node_velocity, &reference.node_velocity) / vmax,
+        rel(got.velocity, reference.velocity),
+        rel(got.body_rate, reference.body_rate),
+        (got.motor_rate - reference.motor_rate).abs() / reference.motor_rate.abs(),
+    ]
+}
+
 fn inside_lattice(
     backend: &str,
     precision: &str,
@@ -520,20 +541,7 @@ fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
             assert!(g.dynamics.eval.name().starts_with("gpu"));
             let mut dg = vec![0.0; y.len()];
             g.dynamics.eval(0.0, &y, &mut dg).unwrap();
-            let got = g.dynamics.last.clone();
-            let node = got
-                .node_velocity
-                .iter()
-                .zip(&reference.node_velocity)
-                .map(|(a, b)| (*a - *b).length())
-                .fold(0.0, f64::max)
-                / vmax;
-            let rel = |a: DVec3, b: DVec3| (a - b).length() / b.length();
-            let (du, dob, dof) = (
-                rel(got.velocity, reference.velocity),
-                rel(got.body_rate, reference.body_rate),
-                (got.motor_rate - reference.motor_rate).abs() / reference.motor_rate.abs(),
-            );
+            let [node, du, dob, dof] = differences(&g.dynamics.last, &reference);
             eprintln!(
                 "{flow}, {solver}, {p}: node velocities {node:.2e}, U {du:.2e}, Ω_B {dob:.2e}, Ω_F {dof:.2e}"
             );
@@ -716,18 +724,7 @@ fn coupling_sweeps_on_the_device_match_the_host() {
             "{flow}: every correction made on the device: {stats:?}"
         );
         assert_eq!(got.iterations, reference.iterations, "{flow}: sweeps");
-        let vmax = reference
-            .node_velocity
-            .iter()
-            .map(|v| v.length())
-            .fold(0.0, f64::max);
-        let node = worst(&got.node_velocity, &reference.node_velocity) / vmax;
-        let rel = |a: DVec3, b: DVec3| (a - b).length() / b.length();
-        let (du, dob, dof) = (
-            rel(got.velocity, reference.velocity),
-            rel(got.body_rate, reference.body_rate),
-            (got.motor_rate - reference.motor_rate).abs() / reference.motor_rate.abs(),
-        );
+        let [node, du, dob, dof] = differences(&got, &reference);
         eprintln!(
             "{flow}: {} sweeps; node velocities {node:.2e}, U {du:.2e}, Ω_B {dob:.2e}, Ω_F {dof:.2e}",
             got.iterations
@@ -758,8 +755,7 @@ fn coupling_sweeps_on_the_device_match_the_host() {
             got.iterations, reference.iterations,
             "{flow}: sweeps, moved"
         );
-        let moved_err = worst(&got.node_velocity, &reference.node_velocity) / vmax;
-        let du = rel(got.velocity, reference.velocity);
+        let [moved_err, du, _, _] = differences(got, reference);
         assert!(
             moved_err <= 1e-12 && du <= 1e-12,
             "{flow}, moved: node velocities {moved_err:.3e}, U {du:.3e}"
@@ -815,14 +811,7 @@ fn device_sweeps_leave_a_swimmer_near_the_anchors_to_the_host() {
     let stats = g.dynamics.system.stats;
     assert_eq!(stats.device, 0, "swept on the host: {stats:?}");
     assert!(stats.exact > 0, "{stats:?}");
-    let got = &g.dynamics.last;
-    let vmax = reference
-        .node_velocity
-        .iter()
-        .map(|v| v.length())
-        .fold(0.0, f64::max);
-    let node = worst(&got.node_velocity, &reference.node_velocity) / vmax;
-    let du = (got.velocity - reference.velocity).length() / reference.velocity.length();
+    let [node, du, _, _] = differences(&g.dynamics.last, &reference);
     eprintln!("near the anchors: node velocities {node:.2e}, U {du:.2e}");
     assert!(node <= 1e-12 && du <= 1e-12, "node {node:.3e}, U {du:.3e}");
 }

@@ -96,6 +96,54 @@ fn groups(n: usize) -> (u32, u32) {
     (n.div_ceil(WG) as u32, 1)
 }
 
+/// Each source chunk's positions and forces, as parts of whole buffers (the chunks are whole
+/// tiles of 64 points, so their offsets can be bound).
+fn source_parts<'a>(
+    positions: &Kept,
+    forces: &'a Slot<'a>,
+    chunks: &[(usize, usize)],
+    stride: u64,
+) -> Vec<(Kept, SlotPart<'a>)> {
+    chunks
+        .iter()
+        .map(|&(s0, s1)| {
+            let (offset, size) = (s0 as u64 * stride, (s1 - s0) as u64 * stride);
+            let part = SlotPart {
+                slot: forces,
+                offset,
+                size,
+            };
+            (positions.part(offset, size), part)
+        })
+        .collect()
+}
+
+/// One dispatch of `pipeline` per set of bindings, the k-th with `groups(k)` workgroups.
+fn dispatches<'a, 'b, const K: usize>(
+    v: &mut Vec<Pass<'a, 'b>>,
+    pipeline: &'a wgpu::ComputePipeline,
+    bindings: &'a [[&'b dyn Bindable; K]],
+    groups: impl Fn(usize) -> (u32, u32),
+) {
+    for (k, b) in bindings.iter().enumerate() {
+        v.push((pipeline, &b[..], groups(k)));
+    }
+}
+
+/// The bindings of y = M x, one per block of M's rows.
+fn gemv_bindings<'b>(
+    m: &'b DeviceMatrix,
+    uniforms: &'b [Slot],
+    x: &'b dyn Bindable,
+    y: &'b dyn Bindable,
+) -> Vec<[&'b dyn Bindable; 4]> {
+    uniforms
+        .iter()
+        .zip(&m.blocks)
+        .map(|(u, blk)| [u as &dyn Bindable, &blk.2, x, y])
+        .collect()
+}
+
 impl DeviceSweep {
     /// The kernels, on an f64 device (None on an f32 one).
     pub fn new(dev: &GpuDevice) -> Option<Self> {
@@ -233,31 +281,8 @@ impl DeviceSweep {
                 ))
             })
             .collect();
-        let part = |kept: &Kept, (s0, s1): (usize, usize)| {
-            kept.part(s0 as u64 * stride, (s1 - s0) as u64 * stride)
-        };
-        let far_parts: Vec<(Kept, SlotPart)> = far_chunks
-            .iter()
-            .map(|&c| {
-                let forces = SlotPart {
-                    slot: &far_forces,
-                    offset: c.0 as u64 * stride,
-                    size: (c.1 - c.0) as u64 * stride,
-                };
-                (part(&far_points, c), forces)
-            })
-            .collect();
-        let anchor_parts: Vec<(Kept, SlotPart)> = anchor_chunks
-            .iter()
-            .map(|&c| {
-                let forces = SlotPart {
-                    slot: &dfa4,
-                    offset: c.0 as u64 * stride,
-                    size: (c.1 - c.0) as u64 * stride,
-                };
-                (part(&anchors4, c), forces)
-            })
-            .collect();
+        let far_parts = source_parts(&far_points, &far_forces, &far_chunks, stride);
+        let anchor_parts = source_parts(&anchors4, &dfa4, &anchor_chunks, stride);
         let gemv_uniforms = |m: &DeviceMatrix| -> Vec<Slot> {
             m.blocks
                 .iter()
@@ -274,11 +299,7 @@ impl DeviceSweep {
             .map(|(u, (y, f))| [u as &dyn Bindable, &anchors4, y, f, &v4])
             .collect();
         let rhs: [&dyn Bindable; 5] = [&u_anchors, &rot, &known4, &v4, &b];
-        let gemv_a: Vec<[&dyn Bindable; 4]> = u_gemv_a
-            .iter()
-            .zip(&ops.anchors.blocks)
-            .map(|(u, blk)| [u as &dyn Bindable, &blk.2, &b, &y])
-            .collect();
+        let gemv_a = gemv_bindings(&ops.anchors, &u_gemv_a, &b, &y);
         let finish: [&dyn Bindable; 5] = [&u_anchors, &rot, &y, &fa4, &dfa4];
         let norms: [&dyn Bindable; 4] = [&u_anchors, &fa4, &dfa4, &s];
         let back_sums: Vec<[&dyn Bindable; 5]> = u_back
@@ -287,86 +308,46 @@ impl DeviceSweep {
             .map(|(u, (y, f))| [u as &dyn Bindable, &nodes4, y, f, &ua4])
             .collect();
         let correct: [&dyn Bindable; 3] = [&u_correct, &ua4, &db];
-        let gemv_s: Vec<[&dyn Bindable; 4]> = u_gemv_s
-            .iter()
-            .zip(&ops.swimmer.blocks)
-            .map(|(u, blk)| [u as &dyn Bindable, &blk.2, &db, &dx])
-            .collect();
+        let gemv_s = gemv_bindings(&ops.swimmer, &u_gemv_s, &db, &dx);
         // The first solve: u_A of f_A, b − (u_A, 0) into dx, its solve into x buffer 1.
-        let start_parts: Vec<(Kept, SlotPart)> = anchor_chunks
-            .iter()
-            .map(|&c| {
-                let forces = SlotPart {
-                    slot: &fa4,
-                    offset: c.0 as u64 * stride,
-                    size: (c.1 - c.0) as u64 * stride,
-                };
-                (part(&anchors4, c), forces)
-            })
-            .collect();
+        let start_parts = source_parts(&anchors4, &fa4, &anchor_chunks, stride);
         let start_sums: Vec<[&dyn Bindable; 5]> = u_back
             .iter()
             .zip(&start_parts)
             .map(|(u, (y, f))| [u as &dyn Bindable, &nodes4, y, f, &ua4])
             .collect();
         let start_add: [&dyn Bindable; 4] = [&u_add, &xb[0], &db, &dx];
-        let start_gemv: Vec<[&dyn Bindable; 4]> = u_gemv_s
-            .iter()
-            .zip(&ops.swimmer.blocks)
-            .map(|(u, blk)| [u as &dyn Bindable, &blk.2, &dx, &xb[1]])
-            .collect();
+        let start_gemv = gemv_bindings(&ops.swimmer, &u_gemv_s, &dx, &xb[1]);
         let pack: [[&dyn Bindable; 3]; 2] =
             [[&u_pack, &xb[0], &density4], [&u_pack, &xb[1], &density4]];
         let add: [[&dyn Bindable; 4]; 2] =
             [[&u_add, &xb[0], &dx, &xb[1]], [&u_add, &xb[1], &dx, &xb[0]]];
         let half = decide.is_none();
+        // A product with a kept inverse: one dispatch per block, a workgroup per row.
+        let rows = |m: &DeviceMatrix, k: usize| (m.blocks[k].1 as u32, 1);
+        let (anchors_m, swimmer_m) = (&ops.anchors, &ops.swimmer);
         let first_solve = || -> Vec<Pass> {
-            let mut v: Vec<Pass> = start_sums
-                .iter()
-                .map(|b| (sums.pipeline(), &b[..], groups(ns)))
-                .collect();
+            let mut v: Vec<Pass> = Vec::new();
+            dispatches(&mut v, sums.pipeline(), &start_sums, |_| groups(ns));
             v.push((&self.correct, &correct[..], groups(dim)));
             v.push((&self.add, &start_add[..], groups(dim)));
-            v.extend(
-                start_gemv
-                    .iter()
-                    .zip(&ops.swimmer.blocks)
-                    .map(|(b, blk)| (&self.gemv, &b[..], (blk.1 as u32, 1))),
-            );
+            dispatches(&mut v, &self.gemv, &start_gemv, |k| rows(swimmer_m, k));
             v
         };
         let sweep = |j: usize| -> Vec<Pass> {
             let mut v: Vec<Pass> = vec![(&self.pack, &pack[j][..], groups(ns))];
             v.push((tables.pipeline, &expand[..], (tables.groups, 1)));
-            v.extend(
-                far_sums
-                    .iter()
-                    .map(|b| (sums.pipeline(), &b[..], groups(na))),
-            );
+            dispatches(&mut v, sums.pipeline(), &far_sums, |_| groups(na));
             v.push((&self.anchor_rhs, &rhs[..], groups(na)));
-            v.extend(
-                gemv_a
-                    .iter()
-                    .zip(&ops.anchors.blocks)
-                    .map(|(b, blk)| (&self.gemv, &b[..], (blk.1 as u32, 1))),
-            );
+            dispatches(&mut v, &self.gemv, &gemv_a, |k| rows(anchors_m, k));
             v.push((&self.finish, &finish[..], groups(na)));
             v.push((&self.norms, &norms[..], (1, 1)));
             if half {
                 return v;
             }
-            v.extend(
-                back_sums
-                    .iter()
-                    .map(|b| (sums.pipeline(), &b[..], groups(ns))),
-            );
+            dispatches(&mut v, sums.pipeline(), &back_sums, |_| groups(ns));
             v.push((&self.correct, &correct[..], groups(dim)));
-            v.extend(
-                gemv_s
-                    .iter()
-                    .zip(&ops.swimmer.blocks)
-                    .map(|(b, blk)| (&self.gemv, &b[..], (blk.1 as u32, 1))),
-            );
+            dispatches(&mut v, &self.gemv, &gemv_s, |k| rows(swimmer_m, k));
             v.push((&self.add, &add[j][..], groups(dim)));
             v
         };
