@@ -6,7 +6,8 @@
 # solve dense against iterative (device conjugate gradients) and the coupling sweeps on the
 # device against the host's; the figures go to $OUT
 # (default ./device-figures). Meant to finish within 8 minutes: each later step is skipped
-# once 7 minutes have passed (see $OUT/skipped.txt). Run from the repository root.
+# once 5½ (the large networks) or 6⅔ minutes (the sweep variants, 60 s each at most) have
+# passed (see $OUT/skipped.txt). Run from the repository root.
 set -uo pipefail
 OUT="${OUT:-./device-figures}"
 mkdir -p "$OUT"
@@ -16,6 +17,9 @@ nvidia-smi > "$OUT/nvidia-smi.txt" 2>&1 || true
 cargo build --release --locked --all-targets > "$OUT/build.txt" 2>&1 || { tail -30 "$OUT/build.txt"; exit 1; }
 ./target/release/swimnet info --json > "$OUT/info.json" 2>&1
 ./target/release/swimnet info
+for cfg in lattice_1e4 large_lattice lattice_1e5; do
+  ./target/release/swimnet info "configs/$cfg.toml" --json > "$OUT/info_$cfg.json" 2>&1
+done
 cargo test --release --locked --test gpu_parity -- --nocapture > "$OUT/parity.txt" 2>&1; echo "parity rc=$?" >> "$OUT/parity.txt"
 grep -E "test result|sums|block|cpu |skipped|panicked|node velocities|moved state|anchors:" "$OUT/parity.txt"
 timeout 150 cargo bench --bench backends -- --warm-up-time 1 --measurement-time 2 > "$OUT/bench_backends.txt" 2>&1
@@ -25,7 +29,7 @@ grep -E "time:|thrpt:|^point|^surface" "$OUT/bench_backends.txt" | head -60
 # The large networks, GPU first (what the device is for), each step bounded.
 for backend in gpu cpu; do
   for cfg in lattice_1e4 large_lattice lattice_1e5; do
-    if [ "$SECONDS" -gt 420 ]; then echo "$backend $cfg: skipped at ${SECONDS} s" >> "$OUT/skipped.txt"; continue; fi
+    if [ "$SECONDS" -gt 330 ]; then echo "$backend $cfg: skipped at ${SECONDS} s" >> "$OUT/skipped.txt"; continue; fi
     timeout 90 ./target/release/swimnet bench "configs/$cfg.toml" --backend "$backend" --rhs-only --repeat 2 --json \
       > "$OUT/rhs_${cfg}_${backend}.json" 2> "$OUT/rhs_${cfg}_${backend}.err"
     echo "$backend $cfg rc=$? at ${SECONDS} s"; cat "$OUT/rhs_${cfg}_${backend}.json"
@@ -38,7 +42,7 @@ done
 for cfg in lattice_1e4 large_lattice; do
   for variant in device:dense host:dense host:iterative; do
     sweeps="${variant%%:*}"; solver="${variant##*:}"
-    if [ "$SECONDS" -gt 450 ]; then echo "gpu $cfg $variant: skipped at ${SECONDS} s" >> "$OUT/skipped.txt"; continue; fi
+    if [ "$SECONDS" -gt 400 ]; then echo "gpu $cfg $variant: skipped at ${SECONDS} s" >> "$OUT/skipped.txt"; continue; fi
     printf '\n[run.coupling]\nanchor_solver = "%s"\nsweeps = "%s"\n' "$solver" "$sweeps" | cat "configs/$cfg.toml" - > "$OUT/${cfg}_${sweeps}_${solver}.toml"
     timeout 60 ./target/release/swimnet bench "$OUT/${cfg}_${sweeps}_${solver}.toml" --backend gpu --rhs-only --repeat 3 --json \
       > "$OUT/rhs_${cfg}_gpu_${sweeps}_${solver}.json" 2> "$OUT/rhs_${cfg}_gpu_${sweeps}_${solver}.err"
