@@ -102,7 +102,8 @@ pub enum OdeMethod {
     /// wherever the right-hand side's stiff Jacobian says dopri5's stability would limit the
     /// step below what accuracy allows (`crate::ode::rosw`). Opt-in: measured in
     /// docs/model.md, it halves the right-hand sides of a rotation in contact but gains
-    /// nothing over a whole contact run at rtol 10⁻⁶ (its order 3 limits the step there).
+    /// nothing over a whole contact run at rtol 10⁻⁶ (its order 3 limits the step there), and
+    /// at full resolution it costs 24 % more right-hand sides than dopri5.
     Auto,
     /// Dormand–Prince 5(4) steps only (with the stability cap).
     #[default]
