@@ -419,12 +419,7 @@ fn write_summary(
         backend: sim.dynamics.eval.name(),
         anchor_flow: sim.cfg.config.network.anchor_flow,
         precision: sim.dynamics.eval.precision().to_string(),
-        coupling_sweeps: if sim.dynamics.system.device_sweeps {
-            "device"
-        } else {
-            "host"
-        }
-        .into(),
+        coupling_sweeps: sim.dynamics.system.sweeps_name().into(),
         newtonian: sim.reference.clone(),
         min_speed_norm: finite(m.min_speed_norm),
         max_speed_norm: finite(m.max_speed_norm),

@@ -131,11 +131,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
     } else {
         None
     };
-    let sweeps = if sim.dynamics.system.device_sweeps {
-        "device"
-    } else {
-        "host"
-    };
+    let sweeps = sim.dynamics.system.sweeps_name();
     if a.rhs_only {
         let v = serde_json::json!({
             "backend": sim.dynamics.eval.name(),

@@ -417,7 +417,8 @@ impl CoupledSystem {
         inst: &Instant,
         x: &mut Vec<f64>,
     ) -> Option<Result<(usize, CouplingStop)>> {
-        if !self.device_sweeps || self.anchors.is_empty() {
+        // (device_sweeps implies anchors: nothing is kept without them.)
+        if !self.device_sweeps {
             return None;
         }
         // b without the anchors' flow: the device adds it from f_A.

@@ -92,18 +92,15 @@ impl CoupledSystem {
             Some(AnchorSolver::Dense(lu)) => Some(lu),
             _ => None,
         };
-        let device_sweeps = match (sweeps_wanted && eval.sweeps_coupling(), dense_lu) {
-            (true, Some(lu)) => {
+        let (operator, device_sweeps) = match dense_lu {
+            Some(lu) if sweeps_wanted && eval.sweeps_coupling() => {
                 let (operator, inverse) = SwimmerOperator::with_inverse(&model, eval);
                 let kept = eval.keep_coupling_operators(inverse.as_ref(), lu.inverse().as_ref())?;
-                Some((operator, kept))
+                (operator, kept)
             }
-            _ => None,
+            _ => (SwimmerOperator::new(&model, eval), false),
         };
-        if params.sweeps == SweepChoice::Device
-            && !anchors.is_empty()
-            && !device_sweeps.as_ref().is_some_and(|d| d.1)
-        {
+        if params.sweeps == SweepChoice::Device && !anchors.is_empty() && !device_sweeps {
             let why = if dense_lu.is_none() {
                 "the dense anchor solve (run.coupling.anchor_solver = \"dense\", or \"auto\" within its limit)"
             } else {
@@ -114,10 +111,6 @@ impl CoupledSystem {
                 format!("\"device\" needs {why}; the evaluator is {}", eval.name()),
             ));
         }
-        let (operator, device_sweeps) = match device_sweeps {
-            Some((operator, kept)) => (operator, kept),
-            None => (SwimmerOperator::new(&model, eval), false),
-        };
         let free = operator
             .solve(&model, None, DVec3::ZERO, motor_torque)
             .map_err(|e| e.context("the free swimmer at set-up (the coupling's velocity scale)"))?;
@@ -157,6 +150,15 @@ impl CoupledSystem {
             &self.operator,
         );
         self.basis.as_ref().map_or(0, AnchorBasis::rank)
+    }
+
+    /// Where the coupling sweeps run: "device" or "host".
+    pub fn sweeps_name(&self) -> &'static str {
+        if self.device_sweeps {
+            "device"
+        } else {
+            "host"
+        }
     }
 
     /// How the anchor block is solved ("none" without anchors).

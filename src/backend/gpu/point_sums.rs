@@ -36,6 +36,36 @@ pub(super) fn point_params(
     v
 }
 
+/// [0, n) in consecutive ranges of at most `size`.
+pub(super) fn ranges(n: usize, size: usize) -> Vec<(usize, usize)> {
+    (0..n)
+        .step_by(size)
+        .map(|a| (a, (a + size).min(n)))
+        .collect()
+}
+
+/// Each source chunk's positions and forces, as parts of whole buffers (the chunks are whole
+/// tiles of 64 points, so their offsets can be bound).
+pub(super) fn source_parts<'a>(
+    positions: &Kept,
+    forces: &'a Slot<'a>,
+    chunks: &[(usize, usize)],
+    stride: u64,
+) -> Vec<(Kept, SlotPart<'a>)> {
+    chunks
+        .iter()
+        .map(|&(s0, s1)| {
+            let (offset, size) = (s0 as u64 * stride, (s1 - s0) as u64 * stride);
+            let part = SlotPart {
+                slot: forces,
+                offset,
+                size,
+            };
+            (positions.part(offset, size), part)
+        })
+        .collect()
+}
+
 pub struct PointSums {
     pipeline: wgpu::ComputePipeline,
 }
@@ -192,16 +222,10 @@ impl PointSums {
             .min(dev.limits.max_compute_workgroups_per_dimension as usize * WG)
             .max(WG);
         let stride = (4 * p.size()) as u64;
-        let chunks: Vec<(usize, usize)> = (0..sources.len())
-            .step_by(src_chunk)
-            .map(|s0| (s0, (s0 + src_chunk).min(sources.len())))
-            .collect();
+        let chunks = ranges(sources.len(), src_chunk);
         // The targets first: the sources' positions may be the beginning of their buffer
         // (then found there instead of sent again).
-        let tchunks: Vec<(usize, usize)> = (0..targets.len())
-            .step_by(tgt_chunk)
-            .map(|t0| (t0, (t0 + tgt_chunk).min(targets.len())))
-            .collect();
+        let tchunks = ranges(targets.len(), tgt_chunk);
         let tbufs: Vec<Kept> = tchunks
             .iter()
             .map(|&(t0, t1)| dev.resident(&p.packed(&targets[t0..t1])))
@@ -227,18 +251,7 @@ impl PointSums {
             .map(|f| &f.forces)
             .or(host.as_ref())
             .expect("forces from the host or from the far rule");
-        let parts: Vec<(Kept, SlotPart)> = chunks
-            .iter()
-            .map(|&(s0, s1)| {
-                let (offset, size) = (s0 as u64 * stride, (s1 - s0) as u64 * stride);
-                let forces = SlotPart {
-                    slot: fslot,
-                    offset,
-                    size,
-                };
-                (yall.part(offset, size), forces)
-            })
-            .collect();
+        let parts = source_parts(&yall, fslot, &chunks, stride);
         let expand_bindings: Option<[&dyn Bindable; 6]> = far
             .as_ref()
             .map(|f| f.tables.bindings(&f.density, &f.forces));

@@ -20,8 +20,10 @@
 use faer::MatRef;
 use glam::DVec3;
 
-use super::point_sums::{point_params, FarForces, PointSums, SOURCES_PER_DISPATCH};
-use super::{Bindable, GpuDevice, Kept, Pass, Precision, Slot, SlotPart};
+use super::point_sums::{
+    point_params, ranges, source_parts, FarForces, PointSums, SOURCES_PER_DISPATCH,
+};
+use super::{Bindable, GpuDevice, Kept, Pass, Precision, Slot};
 use crate::backend::SweepProblem;
 use crate::error::{Error, Result};
 use crate::kernel::cortez2005::prefactor;
@@ -94,28 +96,6 @@ fn counts(a: u32, b: u32, c: u32) -> Vec<u8> {
 
 fn groups(n: usize) -> (u32, u32) {
     (n.div_ceil(WG) as u32, 1)
-}
-
-/// Each source chunk's positions and forces, as parts of whole buffers (the chunks are whole
-/// tiles of 64 points, so their offsets can be bound).
-fn source_parts<'a>(
-    positions: &Kept,
-    forces: &'a Slot<'a>,
-    chunks: &[(usize, usize)],
-    stride: u64,
-) -> Vec<(Kept, SlotPart<'a>)> {
-    chunks
-        .iter()
-        .map(|&(s0, s1)| {
-            let (offset, size) = (s0 as u64 * stride, (s1 - s0) as u64 * stride);
-            let part = SlotPart {
-                slot: forces,
-                offset,
-                size,
-            };
-            (positions.part(offset, size), part)
-        })
-        .collect()
 }
 
 /// One dispatch of `pipeline` per set of bindings, the k-th with `groups(k)` workgroups.
@@ -244,13 +224,10 @@ impl DeviceSweep {
         let u_correct = dev.uniform(&counts(ns as u32, dim as u32, 0));
         let u_add = dev.uniform(&counts(dim as u32, 0, 0));
         // The point sums in source chunks (each within one dispatch's loop limit).
-        let chunks = |n: usize| -> Vec<(usize, usize)> {
-            (0..n)
-                .step_by(SOURCES_PER_DISPATCH)
-                .map(|s0| (s0, (s0 + SOURCES_PER_DISPATCH).min(n)))
-                .collect()
-        };
-        let (far_chunks, anchor_chunks) = (chunks(nf), chunks(na));
+        let (far_chunks, anchor_chunks) = (
+            ranges(nf, SOURCES_PER_DISPATCH),
+            ranges(na, SOURCES_PER_DISPATCH),
+        );
         let eps_s = problem.surface_epsilon * problem.surface_epsilon;
         let eps_n = problem.node_epsilon * problem.node_epsilon;
         let u_far: Vec<Slot> = far_chunks
