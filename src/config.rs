@@ -74,6 +74,9 @@ pub struct RunConfig {
     pub precision: crate::backend::PrecisionChoice,
     pub ode: crate::ode::OdeOptions,
     pub coupling: crate::solve::CoupledParams,
+    /// Where the network's node forces g + f_R are made: "auto" (on the device where the
+    /// backend is a hardware GPU in f64), "host" or "device" (an f64 GPU required).
+    pub network_forces: crate::solve::DeviceChoice,
 }
 
 impl Default for RunConfig {
@@ -88,6 +91,7 @@ impl Default for RunConfig {
             precision: crate::backend::PrecisionChoice::Auto,
             ode: crate::ode::OdeOptions::default(),
             coupling: crate::solve::CoupledParams::default(),
+            network_forces: crate::solve::DeviceChoice::Auto,
         }
     }
 }
@@ -663,7 +667,7 @@ impl Config {
                 ),
             });
         }
-        if r.coupling.sweeps == crate::solve::SweepChoice::Device {
+        if r.coupling.sweeps == crate::solve::DeviceChoice::Device {
             let conflict = if r.backend == crate::backend::BackendChoice::Cpu {
                 Some("run.backend = \"cpu\" (the sweeps run on a GPU: run.backend = \"gpu\")")
             } else if r.precision == crate::backend::PrecisionChoice::F32 {
@@ -678,6 +682,23 @@ impl Config {
                     file: f.into(),
                     message: format!(
                         "run.coupling.sweeps = \"device\" cannot go with {conflict}; expected \"auto\" or \"host\" there"
+                    ),
+                });
+            }
+        }
+        if r.network_forces == crate::solve::DeviceChoice::Device {
+            let conflict = if r.backend == crate::backend::BackendChoice::Cpu {
+                Some("run.backend = \"cpu\" (the forces are made on a GPU: run.backend = \"gpu\")")
+            } else if r.precision == crate::backend::PrecisionChoice::F32 {
+                Some("run.precision = \"f32\" (the network forces on the device are f64 only: in f32 the link strains would keep about three digits)")
+            } else {
+                None
+            };
+            if let Some(conflict) = conflict {
+                return Err(Error::Config {
+                    file: f.into(),
+                    message: format!(
+                        "run.network_forces = \"device\" cannot go with {conflict}; expected \"auto\" or \"host\" there"
                     ),
                 });
             }

@@ -205,6 +205,13 @@ fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> 
     } else {
         "coupling sweeps: on the host"
     });
+    d.log(&match &sim.dynamics.network_forces {
+        Some(kept) => format!(
+            "network forces: on the device (its tables kept there, {} bytes)",
+            kept.bytes
+        ),
+        None => "network forces: on the host".into(),
+    });
     if let Some(b) = &system.basis {
         d.log(&format!(
             "coupling: reduced basis of the anchors' fields, rank {} from {} sample points",
@@ -420,6 +427,7 @@ fn write_summary(
         anchor_flow: sim.cfg.config.network.anchor_flow,
         precision: sim.dynamics.eval.precision().to_string(),
         coupling_sweeps: sim.dynamics.system.sweeps_name().into(),
+        network_forces: sim.dynamics.network_forces_name().into(),
         newtonian: sim.reference.clone(),
         min_speed_norm: finite(m.min_speed_norm),
         max_speed_norm: finite(m.max_speed_norm),

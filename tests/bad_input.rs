@@ -193,6 +193,32 @@ fn device_sweeps_that_cannot_run_are_named() {
 }
 
 #[test]
+fn device_network_forces_that_cannot_run_are_named() {
+    let d = common::tempdir();
+    for (k, (line, why)) in [
+        ("backend = \"cpu\"\n", "run.backend = \"cpu\""),
+        ("precision = \"f32\"\n", "run.precision = \"f32\""),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let p = d.path().join(format!("f{k}.toml"));
+        fs::write(&p, format!("[run]\n{line}network_forces = \"device\"\n")).unwrap();
+        let name = format!("f{k}.toml");
+        fails_with(
+            &["newtonian", p.to_str().unwrap()],
+            &[name.as_str(), "run.network_forces = \"device\"", why],
+        );
+    }
+    let p = d.path().join("bad.toml");
+    fs::write(&p, "[run]\nnetwork_forces = \"gpu\"\n").unwrap();
+    fails_with(
+        &["newtonian", p.to_str().unwrap()],
+        &["bad.toml", "network_forces"],
+    );
+}
+
+#[test]
 fn config_with_wrong_type_is_named() {
     let d = common::tempdir();
     let p = d.path().join("c.toml");

@@ -13,7 +13,8 @@ use swimnet::network::repulsion::{default_decay_length, Repulsion};
 use swimnet::network::Network;
 use swimnet::sim::Simulation;
 use swimnet::solve::{
-    AnchorReach, CoupledParams, CoupledSolution, CoupledSystem, CouplingStop, Instant, WarmStart,
+    AnchorReach, CoupledParams, CoupledSolution, CoupledSystem, CouplingStop, Instant, NodeForces,
+    WarmStart,
 };
 
 const RS: f64 = 0.6204;
@@ -135,8 +136,10 @@ fn instant(c: &Case) -> Instant<'_> {
         centre: c.centre,
         rotation: c.rotation,
         positions: &c.pos,
-        node_force: &c.force,
-        repulsion_total: c.repulsion,
+        forces: NodeForces::Host {
+            force: &c.force,
+            repulsion_total: c.repulsion,
+        },
     }
 }
 

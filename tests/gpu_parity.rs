@@ -246,11 +246,20 @@ atol = 1e-7
     let d = common::tempdir();
     let cfg = d.path().join("c.toml");
     std::fs::write(&cfg, text).unwrap();
-    // And with the coupling sweeps on the device.
+    // And with the coupling sweeps and the network forces on the device.
     let cfg_device = d.path().join("device.toml");
     std::fs::write(
         &cfg_device,
         format!("{text}[run.coupling]\nsweeps = \"device\"\n"),
+    )
+    .unwrap();
+    let cfg_forces = d.path().join("forces.toml");
+    std::fs::write(
+        &cfg_forces,
+        text.replace(
+            "precision = \"f64\"\n",
+            "precision = \"f64\"\nnetwork_forces = \"device\"\n",
+        ),
     )
     .unwrap();
     let mut sums = Vec::new();
@@ -258,6 +267,7 @@ atol = 1e-7
         ("cpu", "cpu", &cfg),
         ("gpu", "gpu", &cfg),
         ("gpu_sweeps", "gpu", &cfg_device),
+        ("gpu_forces", "gpu", &cfg_forces),
     ] {
         let out = d.path().join(name);
         let o = common::swimnet(&[
@@ -282,6 +292,10 @@ atol = 1e-7
         assert_eq!(on_device, name == "gpu_sweeps", "{name}: {log}");
         let sweeps = if on_device { "device" } else { "host" };
         assert_eq!(v["coupling_sweeps"], sweeps, "{name}");
+        let forces_there = log.contains("network forces: on the device");
+        assert_eq!(forces_there, name == "gpu_forces", "{name}: {log}");
+        let forces = if forces_there { "device" } else { "host" };
+        assert_eq!(v["network_forces"], forces, "{name}");
         sums.push(v);
     }
     assert!(
@@ -303,7 +317,11 @@ atol = 1e-7
         "mean_pe_fN_um",
     ] {
         let a = sums[0][key].as_f64().unwrap();
-        for (name, v) in [("gpu", &sums[1]), ("gpu, sweeps on the device", &sums[2])] {
+        for (name, v) in [
+            ("gpu", &sums[1]),
+            ("gpu, sweeps on the device", &sums[2]),
+            ("gpu, network forces on the device", &sums[3]),
+        ] {
             let b = v[key].as_f64().unwrap();
             let rel = (a - b).abs() / a.abs().max(1e-300);
             eprintln!("{key}: cpu {a} {name} {b} ({rel:.2e})");
@@ -468,6 +486,18 @@ fn inside_lattice_with(
     anchor_solver: &str,
     coupling: &str,
 ) -> (swimnet::sim::Simulation, Vec<f64>) {
+    inside_lattice_run(backend, precision, anchor_flow, anchor_solver, coupling, "")
+}
+
+/// As [`inside_lattice_with`], with more lines of `[run]` too.
+fn inside_lattice_run(
+    backend: &str,
+    precision: &str,
+    anchor_flow: &str,
+    anchor_solver: &str,
+    coupling: &str,
+    run: &str,
+) -> (swimnet::sim::Simulation, Vec<f64>) {
     let text = format!(
         r#"
 [mesh]
@@ -481,6 +511,7 @@ anchor_flow = "{anchor_flow}"
 [run]
 backend = "{backend}"
 precision = "{precision}"
+{run}
 [run.coupling]
 anchor_solver = "{anchor_solver}"
 {coupling}
@@ -814,4 +845,206 @@ fn device_sweeps_leave_a_swimmer_near_the_anchors_to_the_host() {
     let [node, du, _, _] = differences(&g.dynamics.last, &reference);
     eprintln!("near the anchors: node velocities {node:.2e}, U {du:.2e}");
     assert!(node <= 1e-12 && du <= 1e-12, "node {node:.3e}, U {du:.3e}");
+}
+
+/// The repulsion made on the device, with the kernel's own exp (naga's f64 exp is wrong,
+/// wgpu issue 6087), against the host's: one node pushed toward the body by a compressed
+/// link, at gaps (|p| − R_S)/δ from −40 (inside the body: e^40) to 699.9 (e^−699.9, just
+/// inside the cut) and 701 (past it: none). Σ f_R — that node's f_R, the other's link pulls
+/// it outward — to 1e-14 relative (the exp to a few ulps), and the velocity it gives at a
+/// target to 1e-13 of the CPU's.
+#[test]
+fn repulsion_on_the_device_matches_the_host_from_inside_to_the_cut() {
+    use swimnet::backend::NetworkForces;
+    use swimnet::network::{Links, Network};
+    let Some(g) = gpu(Precision::F64) else {
+        return;
+    };
+    let cpu = CpuEvaluator::default();
+    let (r_s, delta) = (0.6204, 0.00816);
+    let mut gaps: Vec<f64> = (-40..700).step_by(7).map(|k| k as f64 + 0.37).collect();
+    gaps.extend([-0.5, 0.0, 699.9, 701.0]);
+    let mut worst_total: f64 = 0.0;
+    let mut worst_u: f64 = 0.0;
+    for gap in gaps {
+        let dir = DVec3::new(0.3, -0.5, 0.8).normalize();
+        let a = dir * (r_s + gap * delta);
+        let b = a + dir * 0.3 + DVec3::new(0.01, 0.02, -0.01);
+        let links = Links {
+            i: vec![0],
+            j: vec![1],
+            stiffness: vec![25.0],
+            viscosity: vec![f64::INFINITY],
+            rest_length0: vec![0.35],
+            rest_length: vec![0.4],
+            intact: vec![true],
+        };
+        let net = Network::new(vec![a, b], vec![false, false], links);
+        let kept = g
+            .keep_network(&net, &[])
+            .unwrap()
+            .expect("kept on an f64 device");
+        let rest = [0.4];
+        let forces = NetworkForces {
+            kept: &kept,
+            network: &net,
+            rest: &rest,
+            body_radius: r_s,
+            decay_length: delta,
+        };
+        let targets = [DVec3::new(3.0, 0.5, 0.0), a + dir * 0.1];
+        let mut u = [DVec3::ZERO; 2];
+        let total = g
+            .network_velocities(&targets, &[a, b], &forces, None, 0.05, 1.0, &mut u)
+            .expect("made on the device")
+            .unwrap();
+        let (mut lf, mut rep, mut f) = (Vec::new(), Vec::new(), Vec::new());
+        let host = forces.on_host(&[a, b], &mut lf, &mut rep, &mut f);
+        let mut u_host = [DVec3::ZERO; 2];
+        cpu.point_velocities(&targets, &[a, b], &f, 0.05, 1.0, &mut u_host);
+        if gap > 700.0 {
+            assert_eq!(host, DVec3::ZERO);
+            assert_eq!(total, DVec3::ZERO, "past the cut");
+        } else {
+            // Scaled first: at e^−699 the squares of the components underflow.
+            let m = host.abs().max_element();
+            assert!(m > 0.0 && host.dot(dir) > 0.0, "gap {gap}: {host}");
+            let rel = ((total - host) / m).length() / (host / m).length();
+            worst_total = worst_total.max(rel);
+            let e = |v: DVec3| v.to_array().map(|c| format!("{c:.6e}")).join(", ");
+            assert!(
+                rel <= 1e-14,
+                "gap {gap}: Σ f_R ({}) against ({}) ({rel:.2e})",
+                e(total),
+                e(host)
+            );
+        }
+        let e = worst(&u, &u_host);
+        worst_u = worst_u.max(e);
+        assert!(e <= 1e-13, "gap {gap}: velocities {e:.2e}");
+    }
+    eprintln!("Σ f_R worst {worst_total:.2e} relative, velocities {worst_u:.2e}");
+}
+
+/// Displace `sim`'s state `y` reproducibly: every free node by up to 5 % of the spacing,
+/// every rest length by up to ±1 %, the free node nearest the body to 0.5 δ inside its
+/// surface; and destroy link 5.
+fn disturb(sim: &mut swimnet::sim::Simulation, y: &mut [f64]) {
+    let layout = sim.dynamics.layout;
+    let s = sim
+        .cfg
+        .config
+        .network
+        .spacing_or_default(sim.cfg.config.swimmer.body_radius);
+    let mut r = SplitMix64::new(11);
+    let x = layout.view(y).centre();
+    let net = &sim.dynamics.network;
+    let mut nearest = (f64::INFINITY, 0);
+    for k in 0..layout.nodes {
+        if net.anchored[k] {
+            continue;
+        }
+        let p = layout.view(y).node(k);
+        let d = DVec3::new(r.uniform() - 0.5, r.uniform() - 0.5, r.uniform() - 0.5) * (0.1 * s);
+        layout.view_mut(y).set_node(k, p + d);
+        if (p - x).length() < nearest.0 {
+            nearest = ((p - x).length(), k);
+        }
+    }
+    let k = nearest.1;
+    let dir = (layout.view(y).node(k) - x).normalize();
+    let depth = sim.dynamics.repulsion.body_radius - 0.5 * sim.dynamics.repulsion.decay_length;
+    layout.view_mut(y).set_node(k, x + dir * depth);
+    for l in layout.view_mut(y).rest_lengths_mut() {
+        *l *= 1.0 + 0.02 * (r.uniform() - 0.5);
+    }
+    sim.dynamics.network.links.intact[5] = false;
+}
+
+/// The network's node forces made on the device (`run.network_forces = "device"`) in a
+/// coupled right-hand side, against the CPU: a disturbed lattice (nodes displaced, rest
+/// lengths off, a destroyed link, a node inside the body), both readings of eq. (13), and
+/// with the sweeps on the device too: node velocities, U, Ω_B, Ω_F to 1e-12. At a moved
+/// state: as many submissions and kept uploads as with the forces made on the host (they
+/// are made in the first sum's submission), and the forces no longer go up — the bytes
+/// up fall by at least their size (4 reals per node, twice where f_A's flow reaches the
+/// free nodes) less f_A and the kernels' parameters.
+#[test]
+fn network_forces_on_the_device_match_the_cpu() {
+    if gpu(Precision::F64).is_none() {
+        return;
+    }
+    for (flow, sweeps) in [
+        ("all", "host"),
+        ("anchors_and_swimmer", "host"),
+        ("all", "device"),
+    ] {
+        let prepare = |backend: &str, forces: &str| {
+            let (mut sim, mut y) = inside_lattice_run(
+                backend,
+                if backend == "cpu" { "auto" } else { "f64" },
+                flow,
+                "dense",
+                &format!("sweeps = \"{sweeps}\""),
+                &format!("network_forces = \"{forces}\""),
+            );
+            disturb(&mut sim, &mut y);
+            (sim, y)
+        };
+        let (mut cpu, y) = {
+            let (mut sim, mut y) = inside_lattice_run(
+                "cpu",
+                "auto",
+                flow,
+                "dense",
+                "",
+                "network_forces = \"host\"",
+            );
+            disturb(&mut sim, &mut y);
+            (sim, y)
+        };
+        let mut dy = vec![0.0; y.len()];
+        cpu.dynamics.eval(0.0, &y, &mut dy).unwrap();
+        let reference = cpu.dynamics.last.clone();
+        let mut traffic = Vec::new();
+        for forces in ["host", "device"] {
+            let (mut g, _) = prepare("gpu", forces);
+            assert_eq!(g.dynamics.network_forces_name(), forces);
+            let mut dg = vec![0.0; y.len()];
+            g.dynamics.eval(0.0, &y, &mut dg).unwrap();
+            let [node, du, dob, dof] = differences(&g.dynamics.last, &reference);
+            eprintln!(
+                "{flow}, sweeps on the {sweeps}, forces on the {forces}: node velocities {node:.2e}, U {du:.2e}, Ω_B {dob:.2e}, Ω_F {dof:.2e}"
+            );
+            for (what, e) in [("node", node), ("U", du), ("Ω_B", dob), ("Ω_F", dof)] {
+                assert!(e <= 1e-12, "{flow}, {sweeps}, {forces}: {what} {e:.3e}");
+            }
+            let made = g.dynamics.system.stats.device_forces;
+            assert_eq!(made, u64::from(forces == "device"), "{forces}");
+            let moved: Vec<f64> = y.iter().zip(&dy).map(|(a, d)| a + 1e-6 * d).collect();
+            let t0 = g.dynamics.eval.transfers().unwrap();
+            g.dynamics.eval(1e-6, &moved, &mut dg).unwrap();
+            let d = g.dynamics.eval.transfers().unwrap() - t0;
+            eprintln!(
+                "  moved state: {} sweeps, {d:?}",
+                g.dynamics.last.iterations
+            );
+            traffic.push((d, g.dynamics.last.iterations));
+        }
+        let ((host, s_host), (device, s_device)) = (traffic[0], traffic[1]);
+        assert_eq!(s_host, s_device, "{flow}, {sweeps}: the same sweeps");
+        assert_eq!(host.submissions, device.submissions, "{flow}, {sweeps}");
+        assert_eq!(host.kept_uploads, device.kept_uploads, "{flow}, {sweeps}");
+        let n = cpu.dynamics.layout.nodes as u64;
+        let na = cpu.dynamics.system.anchors.len() as u64;
+        let extra = u64::from(flow == "all");
+        let saved = 32 * n * (1 + extra);
+        let added = 32 * na * extra + 2 * 256;
+        assert!(
+            device.bytes_up + saved <= host.bytes_up + added,
+            "{flow}, {sweeps}: {} bytes up with the forces on the device, {} on the host",
+            device.bytes_up,
+            host.bytes_up
+        );
+    }
 }

@@ -10,6 +10,7 @@ pub mod gpu;
 
 use glam::DVec3;
 
+use crate::network::Network;
 use crate::surface::Surface;
 
 /// Which evaluator a run asks for (`run.backend`): the CPU; a GPU (the best adapter there is,
@@ -147,6 +148,48 @@ pub struct SweepProblem<'a> {
     pub viscosity: f64,
 }
 
+/// What a device needs to make the network's node forces g + f_R itself (SPEC §4–5;
+/// [`Evaluator::network_velocities`]): the positions are the sums' sources, the nodes in the
+/// swimmer frame, which is centred on the body.
+pub struct NetworkForces<'a> {
+    /// The network's tables kept where the evaluator is ([`Evaluator::keep_network`]).
+    pub kept: &'a KeptNetwork,
+    /// The network (its links' intact flags are read at each call).
+    pub network: &'a Network,
+    /// ℓ of every link.
+    pub rest: &'a [f64],
+    /// R_S and δ of the repulsion.
+    pub body_radius: f64,
+    pub decay_length: f64,
+}
+
+impl NetworkForces<'_> {
+    /// g + f_R at `positions` (the nodes, the swimmer frame) into `out`, made on the host
+    /// (where the device declines): returns Σ f_R. `link_force` and `repulsion` are scratch.
+    pub fn on_host(
+        &self,
+        positions: &[DVec3],
+        link_force: &mut Vec<DVec3>,
+        repulsion: &mut Vec<DVec3>,
+        out: &mut Vec<DVec3>,
+    ) -> DVec3 {
+        let rep = crate::network::repulsion::Repulsion {
+            centre: DVec3::ZERO,
+            body_radius: self.body_radius,
+            decay_length: self.decay_length,
+        };
+        self.network
+            .known_forces(positions, self.rest, &rep, link_force, repulsion, out)
+    }
+}
+
+/// A network's tables kept on a device for a run ([`Evaluator::keep_network`]); opaque.
+pub struct KeptNetwork {
+    pub(crate) tables: Box<dyn std::any::Any + Send + Sync>,
+    /// Bytes kept on the device.
+    pub bytes: u64,
+}
+
 /// What a backend evaluates.
 pub trait Evaluator: Send + Sync {
     /// A short description (backend and device).
@@ -253,6 +296,35 @@ pub trait Evaluator: Send + Sync {
         _traction: &[DVec3],
         _fa: &mut [DVec3],
     ) -> Option<crate::error::Result<()>> {
+        None
+    }
+
+    /// Keep `network`'s tables (and which nodes are the `anchors`, in the order of f_A)
+    /// where the evaluator sums, for [`Evaluator::network_velocities`]. Ok(None): it does
+    /// not make network forces (a CPU evaluator, an f32 device, a table too large).
+    fn keep_network(
+        &self,
+        _network: &Network,
+        _anchors: &[usize],
+    ) -> crate::error::Result<Option<KeptNetwork>> {
+        Ok(None)
+    }
+
+    /// As [`Evaluator::point_velocities`] with the network's nodes as `sources` (swimmer
+    /// frame) and their forces g + f_R (plus `anchor_force` at the anchors, where given)
+    /// made where the evaluator is, from `forces`; returns Σ f_R (swimmer frame). None: not
+    /// done here (the caller makes the forces and sums them itself).
+    #[allow(clippy::too_many_arguments)]
+    fn network_velocities(
+        &self,
+        _targets: &[DVec3],
+        _sources: &[DVec3],
+        _forces: &NetworkForces,
+        _anchor_force: Option<&[DVec3]>,
+        _epsilon: f64,
+        _viscosity: f64,
+        _out: &mut [DVec3],
+    ) -> Option<crate::error::Result<DVec3>> {
         None
     }
 

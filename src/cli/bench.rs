@@ -140,6 +140,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             "anchors": sim.dynamics.system.anchors.len(),
             "anchor_solver": sim.dynamics.system.anchor_solver_name(),
             "sweeps": sweeps,
+            "network_forces": sim.dynamics.network_forces_name(),
             "anchor_iterations_per_solve": anchor_iterations_per_solve,
             "memory_estimate_bytes": memory,
             "setup_s": setup_s,
@@ -151,8 +152,9 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             outln!("{v}");
         } else {
             outln!(
-                "  set-up {setup_s:.2} s; anchor solve: {}; coupling sweeps on the {sweeps}",
-                v["anchor_solver"].as_str().unwrap_or("")
+                "  set-up {setup_s:.2} s; anchor solve: {}; coupling sweeps on the {sweeps}; network forces on the {}",
+                v["anchor_solver"].as_str().unwrap_or(""),
+                v["network_forces"].as_str().unwrap_or("")
             );
             outln!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations{})",
                 anchor_iterations_per_solve.map_or(String::new(), |k| format!(", {k:.1} conjugate-gradient iterations per anchor solve")));
@@ -176,8 +178,10 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             centre: state.centre(),
             rotation: rf,
             positions: &sim.dynamics.work.pos,
-            node_force: &sim.dynamics.work.node_force,
-            repulsion_total: total,
+            forces: swimnet::solve::NodeForces::Host {
+                force: &sim.dynamics.work.node_force,
+                repulsion_total: total,
+            },
         };
         let (dense, _) = sim
             .dynamics
@@ -230,6 +234,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         "anchors": sim.dynamics.system.anchors.len(),
         "anchor_solver": sim.dynamics.system.anchor_solver_name(),
         "sweeps": sweeps,
+        "network_forces": sim.dynamics.network_forces_name(),
         "anchor_iterations_per_solve": anchor_iterations_per_solve,
         "memory_estimate_bytes": memory,
         "setup_s": setup_s,

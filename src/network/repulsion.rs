@@ -38,6 +38,30 @@ const CUTOFF_DECAYS: f64 = 700.0;
 const CHUNK: usize = 512;
 
 impl Network {
+    /// g + f_R of every node into `out` (the link forces into `link_force`, f_R into
+    /// `repulsion`, all resized): returns Σ f_R.
+    pub fn known_forces(
+        &self,
+        pos: &[DVec3],
+        rest: &[f64],
+        rep: &Repulsion,
+        link_force: &mut Vec<DVec3>,
+        repulsion: &mut Vec<DVec3>,
+        out: &mut Vec<DVec3>,
+    ) -> DVec3 {
+        let n = self.node_count();
+        link_force.resize(self.links.len(), DVec3::ZERO);
+        out.resize(n, DVec3::ZERO);
+        repulsion.resize(n, DVec3::ZERO);
+        self.link_forces(pos, rest, link_force);
+        self.node_forces(link_force, out);
+        let total = self.repulsion(pos, link_force, rep, repulsion);
+        for (g, r) in out.iter_mut().zip(repulsion.iter()) {
+            *g += *r;
+        }
+        total
+    }
+
     /// f_R of every node into `out` (from the link forces of [`Network::link_forces`]);
     /// returns Σ_i f_R(y_i), which the swimmer's force balance needs.
     pub fn repulsion(

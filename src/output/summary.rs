@@ -33,6 +33,9 @@ pub struct Summary {
     /// Where the coupling sweeps ran: "host" or "device" (`run.coupling.sweeps`).
     #[serde(default)]
     pub coupling_sweeps: String,
+    /// Where the network's forces were made: "host" or "device" (`run.network_forces`).
+    #[serde(default)]
+    pub network_forces: String,
     pub newtonian: NewtonianRef,
     /// Normalized speed, extremes until the swimmer broke free (null before the first row).
     pub min_speed_norm: Option<f64>,
@@ -136,6 +139,7 @@ mod tests {
             anchor_flow: AnchorFlow::AnchorsAndSwimmer,
             precision: "f64".into(),
             coupling_sweeps: "host".into(),
+            network_forces: "host".into(),
             newtonian: NewtonianRef {
                 key: "k".into(),
                 speed_um_s: 12.0,

@@ -3,12 +3,12 @@
 use glam::{DQuat, DVec3};
 
 use super::state::Layout;
-use crate::backend::Evaluator;
+use crate::backend::{Evaluator, KeptNetwork, NetworkForces};
 use crate::error::{Error, Result};
 use crate::network::repulsion::Repulsion;
 use crate::network::Network;
 use crate::ode::{Rhs, StiffJacobian};
-use crate::solve::{CoupledSolution, CoupledSystem, Instant, WarmStart};
+use crate::solve::{CoupledSolution, CoupledSystem, Instant, NodeForces, WarmStart};
 
 /// Buffers reused by every evaluation.
 #[derive(Default)]
@@ -66,6 +66,9 @@ pub struct ContactLimits {
 pub struct Dynamics {
     pub system: CoupledSystem,
     pub network: Network,
+    /// The network's tables kept on the evaluator's device, which then makes its forces
+    /// (`run.network_forces`).
+    pub network_forces: Option<KeptNetwork>,
     pub eval: Box<dyn Evaluator>,
     pub repulsion: Repulsion,
     pub layout: Layout,
@@ -81,6 +84,15 @@ pub struct Dynamics {
 }
 
 impl Dynamics {
+    /// Where the network's forces are made: "device" or "host".
+    pub fn network_forces_name(&self) -> &'static str {
+        if self.network_forces.is_some() {
+            "device"
+        } else {
+            "host"
+        }
+    }
+
     /// The deepest penetration of a free node into the body at the state `y` (anchors never
     /// move and are not counted).
     pub fn penetration(&self, y: &[f64]) -> Penetration {
@@ -108,24 +120,18 @@ impl Dynamics {
     /// Node positions of a state into the work buffer; link forces, node forces g + f_R.
     /// Returns Σ f_R.
     pub fn forces(&mut self, y: &[f64]) -> DVec3 {
-        let n = self.layout.nodes;
         let w = &mut self.work;
         let y = self.layout.view(y);
         y.nodes_into(&mut w.pos);
-        let rest = y.rest_lengths();
-        w.link_force.resize(self.layout.links, DVec3::ZERO);
-        w.node_force.resize(n, DVec3::ZERO);
-        w.repulsion.resize(n, DVec3::ZERO);
-        self.network.link_forces(&w.pos, rest, &mut w.link_force);
-        self.network.node_forces(&w.link_force, &mut w.node_force);
         self.repulsion.centre = y.centre();
-        let total =
-            self.network
-                .repulsion(&w.pos, &w.link_force, &self.repulsion, &mut w.repulsion);
-        for (g, r) in w.node_force.iter_mut().zip(&w.repulsion) {
-            *g += *r;
-        }
-        total
+        self.network.known_forces(
+            &w.pos,
+            y.rest_lengths(),
+            &self.repulsion,
+            &mut w.link_force,
+            &mut w.repulsion,
+            &mut w.node_force,
+        )
     }
 }
 
@@ -170,16 +176,35 @@ impl Rhs for Dynamics {
                 "the state is not finite at t = {t:.6e} s (component {i}): the run blew up"
             )));
         }
-        let total = self.forces(y);
+        // The network's forces where the evaluator makes them, else here.
+        let total = match self.network_forces {
+            Some(_) => {
+                self.layout.view(y).nodes_into(&mut self.work.pos);
+                DVec3::ZERO
+            }
+            None => self.forces(y),
+        };
         let state = self.layout.view(y);
         let x = state.centre();
         let (q, rf) = state.orientations();
+        let forces = match &self.network_forces {
+            Some(kept) => NodeForces::Network(NetworkForces {
+                kept,
+                network: &self.network,
+                rest: state.rest_lengths(),
+                body_radius: self.repulsion.body_radius,
+                decay_length: self.repulsion.decay_length,
+            }),
+            None => NodeForces::Host {
+                force: &self.work.node_force,
+                repulsion_total: total,
+            },
+        };
         let inst = Instant {
             centre: x,
             rotation: rf,
             positions: &self.work.pos,
-            node_force: &self.work.node_force,
-            repulsion_total: total,
+            forces,
         };
         self.system
             .solve(self.eval.as_ref(), &inst, &mut self.warm, &mut self.last)

@@ -175,6 +175,29 @@ impl Simulation {
             c.run.coupling,
         )?;
         system.anchor_flow = c.network.anchor_flow;
+        // The network's forces made on the device: its tables kept there for the run.
+        let device_forces = c
+            .run
+            .network_forces
+            .wants_device(eval.iterates_on_hardware())
+            && network.node_count() > 0;
+        let network_forces = if device_forces {
+            eval.keep_network(&network, &anchors)?
+        } else {
+            None
+        };
+        if c.run.network_forces == crate::solve::DeviceChoice::Device
+            && network.node_count() > 0
+            && network_forces.is_none()
+        {
+            return Err(crate::error::Error::invalid(
+                "run.network_forces",
+                format!(
+                    "\"device\" needs the GPU backend in f64 with the network's tables within one binding; the evaluator is {}",
+                    eval.name()
+                ),
+            ));
+        }
         let key = geometry_key(&cfg);
         let reference = match cached {
             Some(r) if r.key == key => r,
@@ -243,6 +266,7 @@ impl Simulation {
             },
             warm: Default::default(),
             network,
+            network_forces,
             eval,
             layout,
             last: CoupledSolution::default(),

@@ -18,6 +18,7 @@ impl CoupledSystem {
         inst: &Instant,
     ) -> Result<(CoupledSolution, f64)> {
         let lab = self.model.transformed(inst.rotation, inst.centre);
+        let (node_force, repulsion_total) = inst.host_forces();
         let mu = lab.viscosity;
         let (eps_n, eps_s) = (self.node_epsilon, lab.epsilon);
         let ns = lab.nodes().len();
@@ -59,7 +60,7 @@ impl CoupledSystem {
         eval.point_velocities(
             lab.nodes(),
             inst.positions,
-            inst.node_force,
+            &node_force,
             eps_n,
             mu,
             &mut u0s,
@@ -68,12 +69,12 @@ impl CoupledSystem {
         eval.point_velocities(
             &anchors_lab,
             inst.positions,
-            inst.node_force,
+            &node_force,
             eps_n,
             mu,
             &mut u0a,
         );
-        let sw_rhs = lab.rhs(Some(&u0s), inst.repulsion_total, self.motor_torque);
+        let sw_rhs = lab.rhs(Some(&u0s), repulsion_total, self.motor_torque);
         let mut b = vec![0.0; d];
         for i in 0..ds {
             b[map(i)] = sw_rhs[i];
@@ -98,7 +99,7 @@ impl CoupledSystem {
                 "the dense system gave non-finite values".into(),
             ));
         }
-        let mut forces = inst.node_force.to_vec();
+        let mut forces = node_force.to_vec();
         for (k, &a) in self.anchors.iter().enumerate() {
             forces[a] += anchor_force[k];
         }
@@ -126,7 +127,7 @@ impl CoupledSystem {
             eval.point_velocities(
                 inst.positions,
                 inst.positions,
-                inst.node_force,
+                &node_force,
                 eps_n,
                 mu,
                 &mut up,

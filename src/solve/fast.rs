@@ -8,7 +8,9 @@ use faer::prelude::*;
 use glam::{DMat3, DVec3};
 
 use super::anchors::{AnchorSolveStats, AnchorSolver};
-use super::{CoupledSolution, CoupledSystem, CouplingStop, Instant, WarmStart, DISCARD_FRACTION};
+use super::{
+    CoupledSolution, CoupledSystem, CouplingStop, Instant, NodeForces, WarmStart, DISCARD_FRACTION,
+};
 use crate::backend::Evaluator;
 use crate::bem::swimmer::{SwimmerModel, SwimmerSolution};
 use crate::error::{Error, Result};
@@ -97,6 +99,13 @@ pub(super) struct Scratch {
     known_u: Vec<DVec3>,
     fa_old: Vec<DVec3>,
     dfa: Vec<DVec3>,
+    /// Σ f_R in the swimmer frame.
+    rep_sw: DVec3,
+    /// Whether the device made this instant's network forces (force_sw is then empty).
+    forces_on_device: bool,
+    /// Scratch of network forces made here in the swimmer frame.
+    link_force: Vec<DVec3>,
+    repulsion: Vec<DVec3>,
 }
 
 /// `lu⁻¹ · rhs` on the calling thread. faer's own `solve` takes the global parallelism,
@@ -212,7 +221,7 @@ impl CoupledSystem {
         }
         let r = inst.rotation;
         self.to_swimmer_frame(sc, inst, &warm.anchor_force);
-        self.known_velocities(sc, eval);
+        self.known_velocities(sc, eval, inst)?;
         if warm.traction.len() == self.model.nodes().len() {
             self.predict_anchor_forces(sc, eval, r, &warm.traction)?;
         }
@@ -222,7 +231,7 @@ impl CoupledSystem {
         let coupled = match self.couple_on_device(sc, eval, inst, &mut x) {
             Some(done) => done,
             None => {
-                x = self.full_solve(sc, eval, inst);
+                x = self.full_solve(sc, eval);
                 self.couple(sc, eval, r, &mut x)
             }
         };
@@ -238,7 +247,7 @@ impl CoupledSystem {
         for (a, f) in warm.anchor_force.iter_mut().zip(&sc.fa_sw) {
             *a = r * *f;
         }
-        self.node_velocities(sc, eval, inst, &sol, out);
+        self.node_velocities(sc, eval, inst, &sol, out)?;
         out.velocity = r * sol.velocity;
         out.body_rate = r * sol.body_rate;
         out.motor_rate = sol.motor_rate;
@@ -259,7 +268,15 @@ impl CoupledSystem {
         sc.pos_sw
             .extend(inst.positions.iter().map(|&y| rt * (y - inst.centre)));
         sc.force_sw.clear();
-        sc.force_sw.extend(inst.node_force.iter().map(|&f| rt * f));
+        sc.forces_on_device = false;
+        if let NodeForces::Host {
+            force,
+            repulsion_total,
+        } = &inst.forces
+        {
+            sc.force_sw.extend(force.iter().map(|&f| rt * f));
+            sc.rep_sw = rt * *repulsion_total;
+        }
         sc.anchors_sw.clear();
         sc.anchors_sw
             .extend(self.anchors.iter().map(|&a| sc.pos_sw[a]));
@@ -285,7 +302,14 @@ impl CoupledSystem {
     /// call of its own). Fused, the targets are every node in the sources' order, then the
     /// swimmer's nodes: on a GPU the sources' positions are then the beginning of the
     /// targets' buffer and the node positions cross the bus once.
-    fn known_velocities(&self, sc: &mut Scratch, eval: &dyn Evaluator) {
+    /// Network forces that the evaluator makes are made in this call (Σ f_R with them); where
+    /// it declines they are made here, in the swimmer frame.
+    fn known_velocities(
+        &mut self,
+        sc: &mut Scratch,
+        eval: &dyn Evaluator,
+        inst: &Instant,
+    ) -> Result<()> {
         let (mu, eps_n) = (self.model.viscosity, self.node_epsilon);
         let ns = self.model.nodes().len();
         let na = self.anchors.len();
@@ -302,14 +326,43 @@ impl CoupledSystem {
             sc.known_targets.extend_from_slice(&sc.anchors_sw);
         }
         sc.known_u.resize(sc.known_targets.len(), DVec3::ZERO);
-        eval.point_velocities(
-            &sc.known_targets,
-            &sc.pos_sw,
-            &sc.force_sw,
-            eps_n,
-            mu,
-            &mut sc.known_u,
-        );
+        let mut summed = false;
+        if let NodeForces::Network(net) = &inst.forces {
+            match eval.network_velocities(
+                &sc.known_targets,
+                &sc.pos_sw,
+                net,
+                None,
+                eps_n,
+                mu,
+                &mut sc.known_u,
+            ) {
+                Some(total) => {
+                    sc.rep_sw = total?;
+                    sc.forces_on_device = true;
+                    self.stats.device_forces += 1;
+                    summed = true;
+                }
+                None => {
+                    sc.rep_sw = net.on_host(
+                        &sc.pos_sw,
+                        &mut sc.link_force,
+                        &mut sc.repulsion,
+                        &mut sc.force_sw,
+                    );
+                }
+            }
+        }
+        if !summed {
+            eval.point_velocities(
+                &sc.known_targets,
+                &sc.pos_sw,
+                &sc.force_sw,
+                eps_n,
+                mu,
+                &mut sc.known_u,
+            );
+        }
         sc.u0_swimmer.clear();
         sc.u0_anchor.clear();
         if fused {
@@ -325,6 +378,7 @@ impl CoupledSystem {
         sc.u_bg.resize(ns, DVec3::ZERO);
         sc.u_a.resize(ns, DVec3::ZERO);
         sc.v_anchor.resize(na, DVec3::ZERO);
+        Ok(())
     }
 
     /// f_A that holds the anchors at rest against the previous instant's tractions, at the new
@@ -367,7 +421,7 @@ impl CoupledSystem {
 
     /// The one full swimmer solve, against the background of the known forces and the current
     /// f_A. Returns the swimmer's unknowns (tractions, then U, Ω_B, Ω_F).
-    fn full_solve(&mut self, sc: &mut Scratch, eval: &dyn Evaluator, inst: &Instant) -> Vec<f64> {
+    fn full_solve(&mut self, sc: &mut Scratch, eval: &dyn Evaluator) -> Vec<f64> {
         if !self.anchors.is_empty() {
             eval.point_velocities(
                 &self.model.surface.mesh.nodes,
@@ -383,8 +437,7 @@ impl CoupledSystem {
         } else {
             sc.u_bg.copy_from_slice(&sc.u0_swimmer);
         }
-        let rep_sw = inst.rotation.transpose() * inst.repulsion_total;
-        let b = self.model.rhs(Some(&sc.u_bg), rep_sw, self.motor_torque);
+        let b = self.model.rhs(Some(&sc.u_bg), sc.rep_sw, self.motor_torque);
         self.stats.full += 1;
         self.operator.apply(&b)
     }
@@ -422,10 +475,9 @@ impl CoupledSystem {
             return None;
         }
         // b without the anchors' flow: the device adds it from f_A.
-        let rep_sw = inst.rotation.transpose() * inst.repulsion_total;
         *x = self
             .model
-            .rhs(Some(&sc.u0_swimmer), rep_sw, self.motor_torque);
+            .rhs(Some(&sc.u0_swimmer), sc.rep_sw, self.motor_torque);
         let problem = self.sweep_problem(&sc.anchors_sw, &sc.u0_anchor, inst.rotation);
         let mut judge = StopTest::new(&self.params);
         let done = {
@@ -529,7 +581,7 @@ impl CoupledSystem {
         inst: &Instant,
         sol: &SwimmerSolution,
         out: &mut CoupledSolution,
-    ) {
+    ) -> Result<()> {
         let n = inst.positions.len();
         let (mu, eps_n) = (self.model.viscosity, self.node_epsilon);
         let nf = sc.free.len();
@@ -544,23 +596,52 @@ impl CoupledSystem {
         );
         // Without f_A in their flow the free nodes' point sums came with the known ones.
         if self.anchor_flow.reaches_free_nodes() {
-            for (k, &a) in self.anchors.iter().enumerate() {
-                sc.force_sw[a] += sc.fa_sw[k];
-            }
             sc.point_u.resize(nf, DVec3::ZERO);
-            eval.point_velocities(
-                &sc.free_pos,
-                &sc.pos_sw,
-                &sc.force_sw,
-                eps_n,
-                mu,
-                &mut sc.point_u,
-            );
+            // The forces made on the device are made there again, with f_A at the anchors.
+            let mut summed = false;
+            if let (NodeForces::Network(net), true) = (&inst.forces, sc.forces_on_device) {
+                match eval.network_velocities(
+                    &sc.free_pos,
+                    &sc.pos_sw,
+                    net,
+                    Some(&sc.fa_sw),
+                    eps_n,
+                    mu,
+                    &mut sc.point_u,
+                ) {
+                    Some(total) => {
+                        total?;
+                        summed = true;
+                    }
+                    None => {
+                        net.on_host(
+                            &sc.pos_sw,
+                            &mut sc.link_force,
+                            &mut sc.repulsion,
+                            &mut sc.force_sw,
+                        );
+                    }
+                }
+            }
+            if !summed {
+                for (k, &a) in self.anchors.iter().enumerate() {
+                    sc.force_sw[a] += sc.fa_sw[k];
+                }
+                eval.point_velocities(
+                    &sc.free_pos,
+                    &sc.pos_sw,
+                    &sc.force_sw,
+                    eps_n,
+                    mu,
+                    &mut sc.point_u,
+                );
+            }
         }
         out.node_velocity.clear();
         out.node_velocity.resize(n, DVec3::ZERO);
         for ((&k, s), p) in sc.free.iter().zip(&sc.surface_u).zip(&sc.point_u) {
             out.node_velocity[k] = inst.rotation * (*s + *p);
         }
+        Ok(())
     }
 }

@@ -52,27 +52,28 @@ pub struct CoupledParams {
     /// Where the Gauss–Seidel sweeps run: "auto" (on the device where the backend is a
     /// hardware GPU in f64 and the anchor block is dense, else on the host), "host" or
     /// "device" (an f64 GPU and the dense anchor solve required).
-    pub sweeps: SweepChoice,
+    pub sweeps: DeviceChoice,
 }
 
-/// The choice of `run.coupling.sweeps`.
+/// Where a part of the right-hand side runs: `run.coupling.sweeps` and
+/// `run.network_forces`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum SweepChoice {
+pub enum DeviceChoice {
     #[default]
     Auto,
     Host,
     Device,
 }
 
-impl SweepChoice {
-    /// Whether the sweeps are to run on the device, `hardware_f64` telling that the
+impl DeviceChoice {
+    /// Whether the part is to run on the device, `hardware_f64` telling that the
     /// evaluator is a hardware GPU in f64.
     pub fn wants_device(self, hardware_f64: bool) -> bool {
         match self {
-            SweepChoice::Auto => hardware_f64,
-            SweepChoice::Host => false,
-            SweepChoice::Device => true,
+            DeviceChoice::Auto => hardware_f64,
+            DeviceChoice::Host => false,
+            DeviceChoice::Device => true,
         }
     }
 }
@@ -86,7 +87,7 @@ impl Default for CoupledParams {
             anchor_solver: AnchorSolverChoice::Auto,
             anchor_tolerance: 1e-12,
             anchor_max_iterations: 1000,
-            sweeps: SweepChoice::Auto,
+            sweeps: DeviceChoice::Auto,
         }
     }
 }
@@ -121,10 +122,43 @@ pub struct Instant<'a> {
     pub rotation: DMat3,
     /// All network node positions.
     pub positions: &'a [DVec3],
-    /// g + f_R at every node (anchors: their g; f_A is solved for).
-    pub node_force: &'a [DVec3],
-    /// Σ f_R (enters the swimmer's force balance).
-    pub repulsion_total: DVec3,
+    /// The known node forces g + f_R (anchors: their g; f_A is solved for).
+    pub forces: NodeForces<'a>,
+}
+
+/// The known node forces of an instant.
+pub enum NodeForces<'a> {
+    /// g + f_R at every node (lab frame), made on the host, and Σ f_R (which enters the
+    /// swimmer's force balance).
+    Host {
+        force: &'a [DVec3],
+        repulsion_total: DVec3,
+    },
+    /// Made where the evaluator sums, from the network ([`Evaluator::network_velocities`]);
+    /// on the host, in the swimmer frame, where it declines.
+    ///
+    /// [`Evaluator::network_velocities`]: crate::backend::Evaluator::network_velocities
+    Network(crate::backend::NetworkForces<'a>),
+}
+
+impl Instant<'_> {
+    /// g + f_R at every node in the lab frame and Σ f_R, made on the host where the
+    /// evaluator was to make them.
+    pub fn host_forces(&self) -> (std::borrow::Cow<'_, [DVec3]>, DVec3) {
+        match &self.forces {
+            NodeForces::Host {
+                force,
+                repulsion_total,
+            } => (std::borrow::Cow::Borrowed(*force), *repulsion_total),
+            NodeForces::Network(net) => {
+                // About the body's centre (the repulsion's centre there), lab axes.
+                let shifted: Vec<DVec3> = self.positions.iter().map(|&y| y - self.centre).collect();
+                let (mut links, mut rep, mut out) = (Vec::new(), Vec::new(), Vec::new());
+                let total = net.on_host(&shifted, &mut links, &mut rep, &mut out);
+                (std::borrow::Cow::Owned(out), total)
+            }
+        }
+    }
 }
 
 /// The solution, in the lab frame.
@@ -184,6 +218,8 @@ pub struct CouplingStats {
     pub device: u64,
     /// Anchor forces predicted from the previous tractions on the device.
     pub device_predictions: u64,
+    /// Instants whose network forces were made on the device.
+    pub device_forces: u64,
     /// Instants by why their iteration stopped.
     pub no_anchors: u64,
     pub converged: u64,

@@ -8,7 +8,7 @@ use glam::DVec3;
 use super::anchors::{AnchorSolveStats, AnchorSolver};
 use super::basis::{AnchorBasis, AnchorReach};
 use super::fast::Scratch;
-use super::{AnchorFlow, CoupledParams, CouplingStats, SweepChoice};
+use super::{AnchorFlow, CoupledParams, CouplingStats, DeviceChoice};
 use crate::backend::Evaluator;
 use crate::bem::swimmer::{SwimmerModel, SwimmerOperator};
 use crate::error::Result;
@@ -100,7 +100,7 @@ impl CoupledSystem {
             }
             _ => (SwimmerOperator::new(&model, eval), false),
         };
-        if params.sweeps == SweepChoice::Device && !anchors.is_empty() && !device_sweeps {
+        if params.sweeps == DeviceChoice::Device && !anchors.is_empty() && !device_sweeps {
             let why = if dense_lu.is_none() {
                 "the dense anchor solve (run.coupling.anchor_solver = \"dense\", or \"auto\" within its limit)"
             } else {

@@ -15,13 +15,15 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use super::block::Block;
 use super::cg::DeviceCg;
+use super::network::{DeviceNetwork, NetworkKernels};
 use super::point_sums::{FarForces, Forces, PointSums};
 use super::sweep::{DeviceMatrix, DeviceSweep, SweepOperators};
 use super::{GpuDevice, Precision};
 use crate::backend::cpu::CpuEvaluator;
-use crate::backend::{Evaluator, SweepProblem, Targets};
+use crate::backend::{Evaluator, KeptNetwork, NetworkForces, SweepProblem, Targets};
 use crate::error::Result;
 use crate::kernel::cortez2005::{apply, prefactor};
+use crate::network::Network;
 use crate::surface::{far_shapes, Scratch, Surface};
 
 pub struct GpuEvaluator {
@@ -35,6 +37,8 @@ pub struct GpuEvaluator {
     cg_batch: AtomicUsize,
     /// The coupling sweeps' kernels (f64 devices) and the run's inverses once kept.
     sweep: Option<DeviceSweep>,
+    /// The network-force kernels (f64 devices).
+    network: Option<NetworkKernels>,
     operators: std::sync::Mutex<Option<SweepOperators>>,
     cpu: CpuEvaluator,
     failed: AtomicBool,
@@ -49,6 +53,7 @@ impl GpuEvaluator {
             cg: DeviceCg::new(&device),
             cg_batch: AtomicUsize::new(8),
             sweep: DeviceSweep::new(&device),
+            network: NetworkKernels::new(&device),
             operators: std::sync::Mutex::new(None),
             device,
             cpu: CpuEvaluator::default(),
@@ -128,19 +133,21 @@ impl GpuEvaluator {
         viscosity: f64,
         out: &mut [DVec3],
     ) -> Result<()> {
-        self.point_sums.run(
-            &self.device,
-            targets,
-            surface.far_points.as_flattened(),
-            Forces::FarRule {
-                expand: &self.far_forces,
-                surface,
-                density,
-            },
-            epsilon,
-            prefactor(viscosity),
-            out,
-        )
+        self.point_sums
+            .run(
+                &self.device,
+                targets,
+                surface.far_points.as_flattened(),
+                Forces::FarRule {
+                    expand: &self.far_forces,
+                    surface,
+                    density,
+                },
+                epsilon,
+                prefactor(viscosity),
+                out,
+            )
+            .map(|_| ())
     }
 }
 
@@ -192,12 +199,68 @@ impl Evaluator for GpuEvaluator {
                 prefactor(viscosity),
                 out,
             ) {
-                Ok(()) => return,
+                Ok(_) => return,
                 Err(e) => self.fail("point sums", e),
             }
         }
         self.cpu
             .point_velocities(targets, sources, forces, epsilon, viscosity, out)
+    }
+
+    fn keep_network(&self, network: &Network, anchors: &[usize]) -> Result<Option<KeptNetwork>> {
+        if self.has_failed() || self.network.is_none() {
+            return Ok(None);
+        }
+        Ok(
+            DeviceNetwork::upload(&self.device, network, anchors).map(|kept| KeptNetwork {
+                bytes: kept.bytes(),
+                tables: Box::new(kept),
+            }),
+        )
+    }
+
+    fn network_velocities(
+        &self,
+        targets: &[DVec3],
+        sources: &[DVec3],
+        forces: &NetworkForces,
+        anchor_force: Option<&[DVec3]>,
+        epsilon: f64,
+        viscosity: f64,
+        out: &mut [DVec3],
+    ) -> Option<Result<DVec3>> {
+        if self.has_failed() {
+            return None;
+        }
+        let kernels = self.network.as_ref()?;
+        let kept = forces.kept.tables.downcast_ref::<DeviceNetwork>()?;
+        let fits = sources.len() == kept.nodes
+            && forces.rest.len() == kept.links
+            && forces.network.links.len() == kept.links
+            && anchor_force.is_none_or(|f| f.len() == kept.anchors);
+        if !fits {
+            return None;
+        }
+        match self.point_sums.run(
+            &self.device,
+            targets,
+            sources,
+            Forces::Network {
+                kernels,
+                kept,
+                inputs: forces,
+                anchor_force,
+            },
+            epsilon,
+            prefactor(viscosity),
+            out,
+        ) {
+            Ok(total) => Some(Ok(total.expect("the network's sum returns Σ f_R"))),
+            Err(e) => {
+                self.fail("network forces", e);
+                None
+            }
+        }
     }
 
     fn iterates_on_hardware(&self) -> bool {

@@ -13,6 +13,7 @@
 
 pub mod block;
 pub mod cg;
+pub mod network;
 pub mod point_sums;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -579,6 +580,17 @@ impl GpuDevice {
     /// Several dispatches, in order, each with its kernel and bindings, in one submission;
     /// then `out_size` bytes of `out` read back.
     pub fn run_passes(&self, passes: &[Pass], out: &Slot, out_size: u64) -> Result<Vec<u8>> {
+        let mut data = self.run_passes_reading(passes, &[(out, out_size)])?;
+        Ok(data.pop().expect("one read-back"))
+    }
+
+    /// Several dispatches, in order, in one submission; then the first bytes of each of
+    /// `reads` read back (in that order).
+    pub fn run_passes_reading(
+        &self,
+        passes: &[Pass],
+        reads: &[(&Slot, u64)],
+    ) -> Result<Vec<Vec<u8>>> {
         if self.is_lost() {
             return Err(Error::Gpu("the GPU device is lost".into()));
         }
@@ -601,8 +613,9 @@ impl GpuDevice {
                 pass.dispatch_workgroups(workgroups.0, workgroups.1, 1);
             }
         }
-        let mut data = self.submit_and_read(enc, &[(out.buffer(), out_size)])?;
-        Ok(data.pop().expect("one read-back"))
+        let reads: Vec<(&wgpu::Buffer, u64)> =
+            reads.iter().map(|(s, size)| (s.buffer(), *size)).collect();
+        self.submit_and_read(enc, &reads)
     }
 
     /// A bind group of `layout` with `buffers` bound in order (each at its size in use).

@@ -4,7 +4,9 @@
 
 use glam::DVec3;
 
+use super::network::{DeviceNetwork, NetworkKernels};
 use super::{Bindable, GpuDevice, Kept, Pass, Precision, Slot, SlotPart};
+use crate::backend::NetworkForces;
 use crate::error::Result;
 use crate::surface::{far_shapes, Surface};
 
@@ -84,6 +86,15 @@ pub enum Forces<'a> {
         expand: &'a FarForces,
         surface: &'a Surface,
         density: &'a [DVec3],
+    },
+    /// The network's node forces made on the device from its tables and the sources'
+    /// positions (src/backend/gpu/network.rs): the sources must be the network's nodes.
+    Network {
+        kernels: &'a NetworkKernels,
+        kept: &'a DeviceNetwork,
+        inputs: &'a NetworkForces<'a>,
+        /// f_A added at the anchors.
+        anchor_force: Option<&'a [DVec3]>,
     },
 }
 
@@ -188,7 +199,7 @@ impl PointSums {
     }
 
     /// Velocities at `targets` (overwrites `out`), scaled by `scale` = 1/(8πμ), of point
-    /// forces at `sources` given by `forces`.
+    /// forces at `sources` given by `forces`; with the network's forces, Σ f_R is returned.
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &self,
@@ -199,7 +210,7 @@ impl PointSums {
         epsilon: f64,
         scale: f64,
         out: &mut [DVec3],
-    ) -> Result<()> {
+    ) -> Result<Option<DVec3>> {
         match forces {
             Forces::Host(f) => assert_eq!(sources.len(), f.len(), "one force per source"),
             Forces::FarRule { surface, .. } => assert_eq!(
@@ -207,11 +218,14 @@ impl PointSums {
                 7 * surface.mesh.elements.len(),
                 "the far-rule points of the surface"
             ),
+            Forces::Network { kept, .. } => {
+                assert_eq!(sources.len(), kept.nodes, "the network's nodes")
+            }
         }
         assert_eq!(targets.len(), out.len(), "one output per target");
         out.iter_mut().for_each(|u| *u = DVec3::ZERO);
-        if targets.is_empty() || sources.is_empty() {
-            return Ok(());
+        if (targets.is_empty() || sources.is_empty()) && !matches!(forces, Forces::Network { .. }) {
+            return Ok(None);
         }
         let p = dev.precision;
         let max = dev.max_binding() as usize;
@@ -240,21 +254,44 @@ impl PointSums {
                 surface,
                 density,
             } => Some(expand.prepare(dev, surface, density, sources.len() as u64 * stride)),
-            Forces::Host(_) => None,
+            _ => None,
         };
         let host = match forces {
             Forces::Host(f) => Some(dev.storage(&p.packed(f))),
-            Forces::FarRule { .. } => None,
+            _ => None,
+        };
+        let network = match forces {
+            Forces::Network {
+                kernels,
+                kept,
+                inputs,
+                anchor_force,
+            } => Some(kernels.prepare(dev, kept, inputs, anchor_force, &yall)),
+            _ => None,
         };
         let fslot = far
             .as_ref()
             .map(|f| &f.forces)
             .or(host.as_ref())
-            .expect("forces from the host or from the far rule");
+            .or(network.as_ref().map(|n| &n.forces))
+            .expect("forces from the host, the far rule or the network");
+        let network_passes = network.as_ref().map(|n| n.passes());
+        // Without targets the network's forces are still made (for Σ f_R).
+        if targets.is_empty() {
+            let Some(((lk, lb, lg), (nk, nb, ng))) = &network_passes else {
+                return Ok(None);
+            };
+            let net = network.as_ref().expect("prepared with its passes");
+            let passes: [Pass; 2] = [(*lk, &lb[..], *lg), (*nk, &nb[..], *ng)];
+            let size = net.partials.size;
+            let bytes = dev.run_passes(&passes, &net.partials, size)?;
+            return Ok(Some(net.total(p, &bytes)));
+        }
         let parts = source_parts(&yall, fslot, &chunks, stride);
         let expand_bindings: Option<[&dyn Bindable; 6]> = far
             .as_ref()
             .map(|f| f.tables.bindings(&f.density, &f.forces));
+        let mut total = None;
         for (&(t0, t1), tbuf) in tchunks.iter().zip(&tbufs) {
             let out_size = (4 * (t1 - t0) * p.size()) as u64;
             let obuf = dev.output(out_size);
@@ -278,7 +315,7 @@ impl PointSums {
                 .map(|(u, (y, f))| [u as &dyn Bindable, tbuf, y, f, &obuf])
                 .collect();
             let groups = (t1 - t0).div_ceil(WG) as u32;
-            let mut passes: Vec<Pass> = Vec::with_capacity(bindings.len() + 1);
+            let mut passes: Vec<Pass> = Vec::with_capacity(bindings.len() + 2);
             if let (Some(b), Some(prepared), true) = (&expand_bindings, &far, t0 == 0) {
                 passes.push((
                     prepared.tables.pipeline,
@@ -286,17 +323,31 @@ impl PointSums {
                     (prepared.tables.groups, 1),
                 ));
             }
+            let first_network = network_passes.as_ref().filter(|_| t0 == 0);
+            if let Some(((lk, lb, lg), (nk, nb, ng))) = first_network {
+                passes.push((*lk, &lb[..], *lg));
+                passes.push((*nk, &nb[..], *ng));
+            }
             passes.extend(
                 bindings
                     .iter()
                     .map(|b| (&self.pipeline, &b[..], (groups, 1))),
             );
-            let bytes = dev.run_passes(&passes, &obuf, out_size)?;
+            let mut reads: Vec<(&Slot, u64)> = vec![(&obuf, out_size)];
+            if let (Some(net), true) = (&network, first_network.is_some()) {
+                reads.push((&net.partials, net.partials.size));
+            }
+            let mut data = dev.run_passes_reading(&passes, &reads)?;
+            if data.len() > 1 {
+                let net = network.as_ref().expect("read with its partials");
+                total = Some(net.total(p, &data[1]));
+            }
+            let bytes = data.swap_remove(0);
             let v = p.values(&bytes);
             for (k, u) in out[t0..t1].iter_mut().enumerate() {
                 *u = DVec3::new(v[4 * k], v[4 * k + 1], v[4 * k + 2]);
             }
         }
-        Ok(())
+        Ok(total)
     }
 }
