@@ -2,6 +2,7 @@
 //! sums (targets × elements of the default swimmer), at several sizes. Throughput is in
 //! interactions (target–source pairs, or target–element pairs) per second. The GPU columns
 //! appear when wgpu finds an adapter (`swimnet info`); set WGPU_BACKEND=vulkan for lavapipe.
+//! And the network's node forces of 10⁵ nodes made on the host and on an f64 device.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::DVec3;
@@ -79,5 +80,59 @@ fn surface_sums(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, point_sums, surface_sums);
+/// The network's node forces g + f_R of a 10⁵-node lattice (25 × 40 × 100, 5 % stretched,
+/// the body among the first layers): made on the host, and on an f64 device
+/// (`run.network_forces = "device"`: the two kernels and the workgroups' sums of f_R read
+/// back, one submission; the positions and rest lengths already there, as in a run where
+/// the sums have them). Throughput in links.
+fn network_forces(c: &mut Criterion) {
+    use swimnet::backend::NetworkForces;
+    use swimnet::network::lattice::{lattice, LatticeSpec};
+    use swimnet::network::repulsion::{default_decay_length, Repulsion};
+    let net = lattice(&LatticeSpec {
+        nodes: [25, 40, 100],
+        spacing: 1.2408,
+        x0: 0.7204,
+        stiffness: 25.0,
+        viscosity: 10.0,
+        perturbation: 0.1,
+        seed: 1,
+        regions: Vec::new(),
+    });
+    let centre = DVec3::new(3.0, 24.0, 60.0);
+    // About the body's centre, as the device reads them.
+    let pos: Vec<DVec3> = net.positions.iter().map(|p| *p * 1.05 - centre).collect();
+    let rest = net.links.rest_length.clone();
+    let (r_s, delta) = (0.6204, default_decay_length(0.6204));
+    let mut g = c.benchmark_group("network forces g + f_R (10⁵ nodes)");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(net.links.len() as u64));
+    let rep = Repulsion {
+        centre: DVec3::ZERO,
+        body_radius: r_s,
+        decay_length: delta,
+    };
+    let (mut lf, mut fr, mut out) = (Vec::new(), Vec::new(), Vec::new());
+    g.bench_function("cpu-f64", |b| {
+        b.iter(|| net.known_forces(&pos, &rest, &rep, &mut lf, &mut fr, &mut out))
+    });
+    for (name, e) in backends() {
+        let Ok(Some(kept)) = e.keep_network(&net, &[]) else {
+            continue;
+        };
+        let forces = NetworkForces {
+            kept: &kept,
+            network: &net,
+            rest: &rest,
+            body_radius: r_s,
+            decay_length: delta,
+        };
+        g.bench_function(name.as_str(), |b| {
+            b.iter(|| e.network_velocities(&[], &pos, &forces, None, 0.0796, 1.0, &mut []))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, point_sums, surface_sums, network_forces);
 criterion_main!(benches);

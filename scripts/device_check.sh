@@ -4,10 +4,11 @@
 # the three large networks (10⁴, 3.2·10⁴, 10⁵ nodes: time, memory estimate, host↔device
 # bytes and submissions per right-hand side) on the GPU and the CPU, and the GPU's anchor
 # solve dense against iterative (device conjugate gradients) and the coupling sweeps on the
-# device against the host's; the figures go to $OUT
+# device against the host's, and the network's forces made on the device against the host;
+# the figures go to $OUT
 # (default ./device-figures). Meant to finish within 8 minutes: each later step is skipped
-# once 5½ (the large networks) or 6⅔ minutes (the sweep variants, 60 s each at most) have
-# passed (see $OUT/skipped.txt). Run from the repository root.
+# once 5½ (the large networks), 6⅔ (the sweep variants, 60 s each at most) or 7⅓ minutes
+# (the network-force variants, 45 s each) have passed (see $OUT/skipped.txt). Run from the repository root.
 set -uo pipefail
 OUT="${OUT:-./device-figures}"
 mkdir -p "$OUT"
@@ -47,6 +48,17 @@ for cfg in lattice_1e4 large_lattice; do
     timeout 60 ./target/release/swimnet bench "$OUT/${cfg}_${sweeps}_${solver}.toml" --backend gpu --rhs-only --repeat 3 --json \
       > "$OUT/rhs_${cfg}_gpu_${sweeps}_${solver}.json" 2> "$OUT/rhs_${cfg}_gpu_${sweeps}_${solver}.err"
     echo "gpu $cfg sweeps $sweeps, anchors $solver rc=$? at ${SECONDS} s"; cat "$OUT/rhs_${cfg}_gpu_${sweeps}_${solver}.json"
+  done
+done
+# Where the network's forces are made on the GPU (run.network_forces; `auto` takes the
+# device on a hardware f64 GPU): the device against the host, on the two largest networks.
+for cfg in large_lattice lattice_1e5; do
+  for forces in host device; do
+    if [ "$SECONDS" -gt 440 ]; then echo "gpu $cfg forces $forces: skipped at ${SECONDS} s" >> "$OUT/skipped.txt"; continue; fi
+    sed "/^\[run\]\$/a network_forces = \"$forces\"" "configs/$cfg.toml" > "$OUT/${cfg}_forces_${forces}.toml"
+    timeout 45 ./target/release/swimnet bench "$OUT/${cfg}_forces_${forces}.toml" --backend gpu --rhs-only --repeat 2 --json \
+      > "$OUT/rhs_${cfg}_gpu_forces_${forces}.json" 2> "$OUT/rhs_${cfg}_gpu_forces_${forces}.err"
+    echo "gpu $cfg network forces on the $forces rc=$? at ${SECONDS} s"; cat "$OUT/rhs_${cfg}_gpu_forces_${forces}.json"
   done
 done
 cat "$OUT/skipped.txt" 2>/dev/null || true

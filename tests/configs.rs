@@ -160,6 +160,20 @@ fn info_reports_what_a_config_will_hold() {
         r["device_inverses_bytes_on_hardware_f64_gpu"].as_f64(),
         Some(0.0)
     );
+    // The network's forces are made there, with its tables and one call's buffers: at
+    // least the link and node forces (4 doubles each), at most 80 bytes per link and node.
+    assert_eq!(r["network_forces_on_hardware_f64_gpu"], "device");
+    let held = r["device_network_bytes_on_hardware_f64_gpu"]
+        .as_f64()
+        .unwrap();
+    let (n, l) = (
+        r["network_nodes"].as_f64().unwrap(),
+        r["links"].as_f64().unwrap(),
+    );
+    assert!(
+        held >= 32.0 * (n + l) && held <= 80.0 * (n + l),
+        "{held} bytes"
+    );
     let loaded = LoadedConfig::from_file(&cfg).unwrap();
     let expected = swimnet::sim::resources::Sizes::from_config(&loaded.config).bytes();
     assert_eq!(r["memory_estimate_bytes"].as_f64(), Some(expected));

@@ -38,6 +38,17 @@ fn config_report(cfg: &LoadedConfig) -> serde_json::Value {
     } else {
         0.0
     };
+    // What the network's forces hold on such a device where made there: the tables (links,
+    // adjacency, ℓ0²E, anchor slots) and one call's buffers (link and node forces, the rest
+    // lengths, the intact bits, the workgroups' sums).
+    let forces_there =
+        cfg.config.run.network_forces.wants_device(true) && sizes.network_nodes > 0.0;
+    let (n, l) = (sizes.network_nodes, sizes.links);
+    let network_bytes = if forces_there {
+        4.0 * (4.0 * l + n + 1.0) + 8.0 * l + 4.0 * n + 32.0 * (l + n) + 8.0 * l + l / 8.0 + n / 2.0
+    } else {
+        0.0
+    };
     serde_json::json!({
         "config": cfg.source,
         "swimmer_nodes": sizes.swimmer_nodes,
@@ -48,6 +59,8 @@ fn config_report(cfg: &LoadedConfig) -> serde_json::Value {
         "anchor_solver_on_hardware_f64_gpu": solver(hardware_dense),
         "sweeps_on_hardware_f64_gpu": if sweeps_there { "device" } else { "host" },
         "device_inverses_bytes_on_hardware_f64_gpu": inverses,
+        "network_forces_on_hardware_f64_gpu": if forces_there { "device" } else { "host" },
+        "device_network_bytes_on_hardware_f64_gpu": network_bytes,
         "memory_estimate_bytes": sizes.bytes(),
         "memory_available_bytes": available_bytes(),
     })
@@ -121,6 +134,12 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             outln!(
                 "  on a hardware f64 GPU the coupling sweeps keep {:.2} GiB of inverses on the device",
                 gib(&r["device_inverses_bytes_on_hardware_f64_gpu"])
+            );
+        }
+        if count("device_network_bytes_on_hardware_f64_gpu") > 0.0 {
+            outln!(
+                "  on a hardware f64 GPU the network's forces are made there, with {:.3} GiB of tables and buffers",
+                gib(&r["device_network_bytes_on_hardware_f64_gpu"])
             );
         }
     }

@@ -6,8 +6,12 @@
 //!   far-rule points are point forces);
 //! - [`block`]: far-field entries of BEM matrix blocks.
 //!
+//! - [`network`]: the network's node forces g + f_R (f64 devices), with the kernel's own exp;
+//! - [`sweep`], [`cg`]: the coupling sweeps and the anchors' conjugate gradients (f64).
+//!
 //! Precision: f32 everywhere, f64 where the adapter offers `SHADER_F64` (selectable). The
-//! kernels use only arithmetic and sqrt, which naga translates exactly in f64.
+//! kernels use only arithmetic, sqrt, floor and integer operations, which naga translates
+//! exactly in f64 (tests/shaders.rs refuses the functions it does not: wgpu issue 6087).
 //! When the device is lost or a transfer fails mid-run, the evaluator says so once on stderr
 //! and carries on with the CPU path.
 

@@ -170,7 +170,11 @@ impl NetworkKernels {
             link_params: dev.uniform(&link_params),
             node_params: dev.uniform(&node_params),
             intact: dev.resident(bytemuck::cast_slice(&words)),
-            rest: dev.resident(&p.bytes(inputs.rest)),
+            // (f64: the state's own bytes, compared and uploaded without a copy.)
+            rest: match p {
+                super::Precision::F64 => dev.resident(bytemuck::cast_slice(inputs.rest)),
+                super::Precision::F32 => dev.resident(&p.bytes(inputs.rest)),
+            },
             positions: positions.part(0, n as u64 * stride),
             anchor_force: dev.storage(&anchor_bytes),
             link_force: dev.output(nl.max(1) as u64 * stride),
