@@ -190,6 +190,6 @@ mod tests {
         let mut sorted = keys.clone();
         sorted.sort();
         assert_eq!(keys, sorted);
-        assert_eq!(keys.len(), 33);
+        assert_eq!(keys.len(), 34);
     }
 }
