@@ -10,6 +10,7 @@
 //! positions ~10 μm) would keep three digits.
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 use super::{Bindable, GpuDevice, Kept, Slot};
 use crate::backend::NetworkForces;
@@ -140,12 +141,17 @@ impl NetworkKernels {
     ) -> PreparedNetwork<'a> {
         let p = dev.precision;
         let (n, nl) = (kept.nodes, kept.links);
+        // A bit per link, 32 links a word (in parallel: a pass over the links per call).
         let mut words = vec![0u32; nl.div_ceil(32).max(1)];
-        for (e, &alive) in inputs.network.links.intact.iter().enumerate() {
-            if alive {
-                words[e / 32] |= 1 << (e % 32);
-            }
-        }
+        words
+            .par_iter_mut()
+            .zip(inputs.network.links.intact.par_chunks(32))
+            .for_each(|(w, chunk)| {
+                *w = chunk
+                    .iter()
+                    .enumerate()
+                    .fold(0, |a, (k, &alive)| a | (u32::from(alive) << k));
+            });
         let mut link_params = Vec::new();
         link_params.extend_from_slice(&(nl as u32).to_le_bytes());
         link_params.extend_from_slice(&[0u8; 12]);
