@@ -408,6 +408,20 @@ fn at_least(file: &str, key: &str, v: usize, min: usize) -> Result<()> {
     }
 }
 
+/// `field = "device"` refused where it cannot go with another setting (`conflict`, named
+/// with the reason).
+fn refuse_device(f: &str, field: &str, conflict: Option<&str>) -> Result<()> {
+    match conflict {
+        Some(conflict) => Err(Error::Config {
+            file: f.into(),
+            message: format!(
+                "{field} = \"device\" cannot go with {conflict}; expected \"auto\" or \"host\" there"
+            ),
+        }),
+        None => Ok(()),
+    }
+}
+
 impl Config {
     /// Parse and validate TOML text; `source` names the file in messages.
     pub fn from_toml(text: &str, source: &str) -> Result<Self> {
@@ -677,14 +691,7 @@ impl Config {
             } else {
                 None
             };
-            if let Some(conflict) = conflict {
-                return Err(Error::Config {
-                    file: f.into(),
-                    message: format!(
-                        "run.coupling.sweeps = \"device\" cannot go with {conflict}; expected \"auto\" or \"host\" there"
-                    ),
-                });
-            }
+            refuse_device(f, "run.coupling.sweeps", conflict)?;
         }
         if r.network_forces == crate::solve::DeviceChoice::Device {
             let conflict = if r.backend == crate::backend::BackendChoice::Cpu {
@@ -694,14 +701,7 @@ impl Config {
             } else {
                 None
             };
-            if let Some(conflict) = conflict {
-                return Err(Error::Config {
-                    file: f.into(),
-                    message: format!(
-                        "run.network_forces = \"device\" cannot go with {conflict}; expected \"auto\" or \"host\" there"
-                    ),
-                });
-            }
+            refuse_device(f, "run.network_forces", conflict)?;
         }
         self.quadrature
             .validate("quadrature.")

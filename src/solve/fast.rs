@@ -302,6 +302,7 @@ impl CoupledSystem {
     /// call of its own). Fused, the targets are every node in the sources' order, then the
     /// swimmer's nodes: on a GPU the sources' positions are then the beginning of the
     /// targets' buffer and the node positions cross the bus once.
+    ///
     /// Network forces that the evaluator makes are made in this call (Σ f_R with them); where
     /// it declines they are made here, in the swimmer frame.
     fn known_velocities(
