@@ -1048,3 +1048,84 @@ fn network_forces_on_the_device_match_the_cpu() {
         );
     }
 }
+
+/// The network's forces made on the device for more nodes than one dispatch of sources
+/// (a 10 × 64 × 64 lattice: 40 960 nodes in two source chunks, 641 workgroups' sums of f_R),
+/// stretched by 5 %, with the body in its first layer and a few nodes pressed on it or
+/// inside: the velocities at 256 targets to 1e-12 of the CPU's with the host's forces (the
+/// device's sums of the host's forces to 1e-13: what the forces alone change), Σ f_R to
+/// 1e-12 relative.
+#[test]
+fn network_forces_over_many_sources_match_the_host() {
+    use swimnet::backend::NetworkForces;
+    use swimnet::network::lattice::{lattice, LatticeSpec};
+    let Some(g) = gpu(Precision::F64) else {
+        return;
+    };
+    let net = lattice(&LatticeSpec {
+        nodes: [10, 64, 64],
+        spacing: 1.2408,
+        x0: 0.7204,
+        stiffness: 25.0,
+        viscosity: 10.0,
+        perturbation: 0.1,
+        seed: 3,
+        regions: Vec::new(),
+    });
+    let n = net.node_count();
+    assert!(n > swimnet::backend::gpu::point_sums::SOURCES_PER_DISPATCH);
+    let (r_s, delta) = (
+        0.6204,
+        swimnet::network::repulsion::default_decay_length(0.6204),
+    );
+    // The body at a node of the first layer's middle, the nodes about it (lab axes).
+    let centre = net.positions[n / 2 - 32 * 10] * DVec3::new(0.0, 1.0, 1.0)
+        + DVec3::new(0.7204 - 0.2, 0.0, 0.0);
+    let mut pos: Vec<DVec3> = net.positions.iter().map(|p| *p * 1.05 - centre).collect();
+    // Three nodes pressed on the body (outside, at the surface, inside).
+    let mut nearest: Vec<usize> = (0..n).collect();
+    nearest.sort_by(|&a, &b| pos[a].length().total_cmp(&pos[b].length()));
+    for (k, gap) in nearest.iter().take(3).zip([2.0, 0.0, -0.5]) {
+        pos[*k] = pos[*k].normalize() * (r_s + gap * delta);
+    }
+    let mut rest = net.links.rest_length.clone();
+    for (e, l) in rest.iter_mut().enumerate() {
+        *l *= 1.0 + 0.01 * ((e % 7) as f64 - 3.0) / 3.0;
+    }
+    let kept = g.keep_network(&net, &[]).unwrap().expect("kept");
+    let forces = NetworkForces {
+        kept: &kept,
+        network: &net,
+        rest: &rest,
+        body_radius: r_s,
+        decay_length: delta,
+    };
+    let targets = random_points(256, 9, 20.0);
+    let mut u = vec![DVec3::ZERO; targets.len()];
+    let total = g
+        .network_velocities(&targets, &pos, &forces, None, 0.0796, 1.0, &mut u)
+        .expect("made on the device")
+        .unwrap();
+    let (mut lf, mut rep, mut f) = (Vec::new(), Vec::new(), Vec::new());
+    let host = forces.on_host(&pos, &mut lf, &mut rep, &mut f);
+    assert!(rep.iter().filter(|r| r.length() > 0.0).count() >= 3);
+    let cpu = CpuEvaluator::default();
+    let mut u_host = vec![DVec3::ZERO; targets.len()];
+    cpu.point_velocities(&targets, &pos, &f, 0.0796, 1.0, &mut u_host);
+    // And the device's sums of the host's forces: what the forces alone change.
+    let mut u_sums = vec![DVec3::ZERO; targets.len()];
+    g.point_velocities(&targets, &pos, &f, 0.0796, 1.0, &mut u_sums);
+    let e = worst(&u, &u_host);
+    let e_forces = worst(&u, &u_sums);
+    let rel = (total - host).length() / host.length();
+    eprintln!(
+        "{n} nodes: velocities {e:.2e} of the CPU's ({e_forces:.2e} of the device's sums of the host's forces), Σ f_R {rel:.2e} (|Σ f_R| = {:.3e} fN)",
+        host.length()
+    );
+    assert!(e <= 1e-12, "velocities {e:.2e}");
+    assert!(
+        e_forces <= 1e-13,
+        "velocities {e_forces:.2e} from the forces alone"
+    );
+    assert!(rel <= 1e-12, "Σ f_R {total} against {host}");
+}
