@@ -446,8 +446,6 @@ fn kept_positions_are_reused_only_when_equal() {
     assert_eq!(d.bytes_up, pad(4 * (n / 2) as u64 * 8) + pad(16 + 16));
 }
 
-/// A simulation of a small lattice with the coarse swimmer a spacing and a half inside it, on
-/// `backend` in `precision`, and the state there.
 /// How far `got` is from `reference`: the largest node-velocity difference relative to the
 /// largest node velocity, and the relative differences of U, Ω_B, Ω_F.
 fn differences(
@@ -469,6 +467,8 @@ fn differences(
     ]
 }
 
+/// A simulation of a small lattice with the coarse swimmer a spacing and a half inside it, on
+/// `backend` in `precision`, and the state there.
 fn inside_lattice(
     backend: &str,
     precision: &str,

@@ -38,14 +38,11 @@ fn config_report(cfg: &LoadedConfig) -> serde_json::Value {
     } else {
         0.0
     };
-    // What the network's forces hold on such a device where made there: the tables (links,
-    // adjacency, ℓ0²E, anchor slots) and one call's buffers (link and node forces, the rest
-    // lengths, the intact bits, the workgroups' sums).
+    // What the network's forces hold on such a device where made there.
     let forces_there =
         cfg.config.run.network_forces.wants_device(true) && sizes.network_nodes > 0.0;
-    let (n, l) = (sizes.network_nodes, sizes.links);
     let network_bytes = if forces_there {
-        4.0 * (4.0 * l + n + 1.0) + 8.0 * l + 4.0 * n + 32.0 * (l + n) + 8.0 * l + l / 8.0 + n / 2.0
+        swimnet::backend::gpu::network::estimated_bytes(sizes.network_nodes, sizes.links)
     } else {
         0.0
     };

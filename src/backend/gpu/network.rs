@@ -104,6 +104,17 @@ impl DeviceNetwork {
     }
 }
 
+/// What the network's forces hold on an f64 device for `nodes` and `links`, before anything is
+/// built (`swimnet info`): the tables of [`DeviceNetwork::upload`] (links and adjacency 4 u32
+/// a link and one a node, ℓ0²E, the anchor slots) and one call's buffers of
+/// [`NetworkKernels::prepare`] (link and node forces 4 reals each, the rest lengths, the
+/// intact bits, the workgroups' sums).
+pub fn estimated_bytes(nodes: f64, links: f64) -> f64 {
+    let tables = 4.0 * (4.0 * links + nodes + 1.0) + 8.0 * links + 4.0 * nodes;
+    let per_call = 32.0 * (links + nodes) + 8.0 * links + links / 8.0 + 32.0 * nodes / WG as f64;
+    tables + per_call
+}
+
 /// One call's buffers: the params, the per-call inputs, the link forces, the node forces
 /// (bound by the point sums) and the workgroups' sums of f_R (read back).
 pub struct PreparedNetwork<'a> {
@@ -176,11 +187,9 @@ impl NetworkKernels {
             link_params: dev.uniform(&link_params),
             node_params: dev.uniform(&node_params),
             intact: dev.resident(bytemuck::cast_slice(&words)),
-            // (f64: the state's own bytes, compared and uploaded without a copy.)
-            rest: match p {
-                super::Precision::F64 => dev.resident(bytemuck::cast_slice(inputs.rest)),
-                super::Precision::F32 => dev.resident(&p.bytes(inputs.rest)),
-            },
+            // The state's own bytes (the kernels are f64 only), compared and uploaded
+            // without a copy.
+            rest: dev.resident(bytemuck::cast_slice(inputs.rest)),
             positions: positions.part(0, n as u64 * stride),
             anchor_force: dev.storage(&anchor_bytes),
             link_force: dev.output(nl.max(1) as u64 * stride),
