@@ -21,29 +21,52 @@ pub fn segment_distance(a: DVec3, b: DVec3, c: DVec3) -> f64 {
     (a + d * t - c).length()
 }
 
-/// Halvings of the bracket when locating a meeting (2⁻⁴⁸ of the step: below rounding).
+/// Halvings of an interval when locating a meeting (2⁻⁴⁸ of the step: below rounding).
 const BISECTIONS: usize = 48;
 
+/// How much longer than its chord a node's path over an interval may be, in the bound of a
+/// link's clearance between two sampled times (see [`Network::first_meeting`]).
+const PATH_SAFETY: f64 = 2.0;
+
+/// A link followed through the search: its clearance and its end nodes at one time.
+#[derive(Clone, Copy)]
+struct Probe {
+    link: usize,
+    clearance: f64,
+    a: DVec3,
+    b: DVec3,
+}
+
+/// The probed links at one time, and the centre then.
+struct Sample {
+    t: f64,
+    centre: DVec3,
+    probes: Vec<Probe>,
+}
+
 impl Network {
-    /// min over intact links of (distance from `centre` to the link's segment − `radius`):
-    /// ≤ 0 when some intact link meets the ball; +∞ when no link is intact.
-    pub fn clearance(&self, pos: &[DVec3], centre: DVec3, radius: f64) -> f64 {
+    /// Distance from `centre` to link `e`'s segment, less `radius`.
+    fn link_clearance(&self, e: usize, pos: &[DVec3], centre: DVec3, radius: f64) -> f64 {
         let l = &self.links;
-        (0..l.len())
-            .into_par_iter()
-            .with_min_len(1024)
-            .filter(|&e| l.intact[e])
-            .map(|e| segment_distance(pos[l.i[e] as usize], pos[l.j[e] as usize], centre) - radius)
-            .reduce(|| f64::INFINITY, f64::min)
+        segment_distance(pos[l.i[e] as usize], pos[l.j[e] as usize], centre) - radius
     }
 
-    /// The first time in [t0, t1] at which an intact link meets the ball of `radius` about
+    /// The first time in (t0, t1] at which an intact link meets the ball of `radius` about
     /// the centre, for a motion given by `at(t, pos) → centre` (which fills the node
-    /// positions at t): None when no intact link meets it at the sampled times
-    /// t0 + (k/samples)(t1 − t0), k = 1 … samples. Otherwise the earliest sampled interval
-    /// where the clearance falls to ≤ 0 is bisected to 2⁻⁴⁸ of its length, and the returned
-    /// time is the bracket's right end, where at least one link meets the ball. At t0 the
-    /// clearance is expected positive (links that met it were destroyed then).
+    /// positions at t); None when none does. At t0 every intact link is expected clear of
+    /// the ball (links that met it were destroyed then).
+    ///
+    /// Not only sign changes at sampled times are found, but also a graze that dips into
+    /// the ball and out again between them. A link's clearance c(t) (distance from the
+    /// centre to its segment, less the radius) changes by at most max(|Δy_i|, |Δy_j|) + |ΔX|
+    /// over an interval (the distance to a segment is 1-Lipschitz in the centre and in each
+    /// end), so with D that bound, c stays positive on [a, b] when c(a) + c(b) > D. The
+    /// clearances are sampled at t0 + (k/samples)(t1 − t0); an interval where some link has
+    /// c(b) ≤ 0, or fails that test, is halved (only those links followed), its left half
+    /// first, down to 2⁻⁴⁸ of the step; the returned time is the right end of the first
+    /// interval of that size where a link meets the ball. D is measured from the ends'
+    /// chords and taken `PATH_SAFETY` = 2 times larger, for paths that curve inside an
+    /// interval. A graze shallower than the motion over 2⁻⁴⁸ of a step is not an event.
     pub fn first_meeting(
         &self,
         t0: f64,
@@ -53,36 +76,94 @@ impl Network {
         pos: &mut Vec<DVec3>,
         mut at: impl FnMut(f64, &mut Vec<DVec3>) -> DVec3,
     ) -> Option<f64> {
-        let mut clearance = |t: f64, pos: &mut Vec<DVec3>| {
-            let c = at(t, pos);
-            self.clearance(pos, c, radius)
-        };
+        let l = &self.links;
+        let intact: Vec<usize> = (0..l.len()).filter(|&e| l.intact[e]).collect();
+        if intact.is_empty() || t1 <= t0 {
+            return None;
+        }
         let samples = samples.max(1);
-        let mut lo = t0;
+        let resolution = (t1 - t0) * 0.5f64.powi(BISECTIONS as i32);
+        let sample =
+            |t: f64, pos: &mut Vec<DVec3>, at: &mut dyn FnMut(f64, &mut Vec<DVec3>) -> DVec3| {
+                let centre = at(t, pos);
+                let probes: Vec<Probe> = intact
+                    .par_iter()
+                    .with_min_len(1024)
+                    .map(|&e| Probe {
+                        link: e,
+                        clearance: self.link_clearance(e, pos, centre, radius),
+                        a: pos[l.i[e] as usize],
+                        b: pos[l.j[e] as usize],
+                    })
+                    .collect();
+                Sample { t, centre, probes }
+            };
+        let mut lo = sample(t0, pos, &mut at);
         for k in 1..=samples {
-            let hi = if k == samples {
+            let t = if k == samples {
                 t1
             } else {
                 t0 + (t1 - t0) * k as f64 / samples as f64
             };
-            if clearance(hi, pos) <= 0.0 {
-                let mut hi = hi;
-                for _ in 0..BISECTIONS {
-                    let mid = 0.5 * (lo + hi);
-                    if mid <= lo || mid >= hi {
-                        break;
-                    }
-                    if clearance(mid, pos) <= 0.0 {
-                        hi = mid;
-                    } else {
-                        lo = mid;
-                    }
+            let hi = sample(t, pos, &mut at);
+            let (a, b) = doubtful(&lo, &hi);
+            if !a.probes.is_empty() {
+                if let Some(te) = self.search(a, b, radius, resolution, pos, &mut at) {
+                    return Some(te);
                 }
-                return Some(hi);
             }
             lo = hi;
         }
         None
+    }
+
+    /// The first meeting in (a.t, b.t] of the links probed in `a` and `b` (the same links,
+    /// in the same order), or None; see [`Network::first_meeting`].
+    fn search(
+        &self,
+        a: Sample,
+        b: Sample,
+        radius: f64,
+        resolution: f64,
+        pos: &mut Vec<DVec3>,
+        at: &mut impl FnMut(f64, &mut Vec<DVec3>) -> DVec3,
+    ) -> Option<f64> {
+        let mid = 0.5 * (a.t + b.t);
+        if b.t - a.t <= resolution || mid <= a.t || mid >= b.t {
+            let met = b.probes.iter().any(|p| p.clearance <= 0.0);
+            return met.then_some(b.t);
+        }
+        let centre = at(mid, pos);
+        let m = Sample {
+            t: mid,
+            centre,
+            probes: a
+                .probes
+                .iter()
+                .map(|p| Probe {
+                    link: p.link,
+                    clearance: self.link_clearance(p.link, pos, centre, radius),
+                    a: pos[self.links.i[p.link] as usize],
+                    b: pos[self.links.j[p.link] as usize],
+                })
+                .collect(),
+        };
+        if m.probes.iter().any(|p| p.clearance <= 0.0) {
+            // A link meets the ball by mid: the first meeting is in the left half.
+            let (a, m) = doubtful(&a, &m);
+            return self.search(a, m, radius, resolution, pos, at);
+        }
+        let (a1, m1) = doubtful(&a, &m);
+        if !a1.probes.is_empty() {
+            if let Some(te) = self.search(a1, m1, radius, resolution, pos, at) {
+                return Some(te);
+            }
+        }
+        let (m2, b2) = doubtful(&m, &b);
+        if m2.probes.is_empty() {
+            return None;
+        }
+        self.search(m2, b2, radius, resolution, pos, at)
     }
 
     /// Destroy the intact links within `radius` of `centre`; returns how many were destroyed
@@ -103,5 +184,133 @@ impl Network {
                 hit as usize
             })
             .sum()
+    }
+}
+
+/// The links of two samples that may meet the ball between them: those with c(b) ≤ 0, and
+/// those whose clearances do not prove them clear, c(a) + c(b) ≤ D (D bounds the change of
+/// c over the interval, from the chords of its ends and the centre's).
+fn doubtful(a: &Sample, b: &Sample) -> (Sample, Sample) {
+    let dc = (b.centre - a.centre).length();
+    let (pa, pb): (Vec<Probe>, Vec<Probe>) = a
+        .probes
+        .iter()
+        .zip(&b.probes)
+        .filter(|(p, q)| {
+            let moved = (q.a - p.a).length().max((q.b - p.b).length()) + dc;
+            q.clearance <= 0.0 || p.clearance + q.clearance <= PATH_SAFETY * moved
+        })
+        .map(|(p, q)| (*p, *q))
+        .unzip();
+    (
+        Sample {
+            t: a.t,
+            centre: a.centre,
+            probes: pa,
+        },
+        Sample {
+            t: b.t,
+            centre: b.centre,
+            probes: pb,
+        },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::network::Links;
+
+    /// `n` links, link k from node 2k to node 2k + 1.
+    fn links(n: usize) -> Network {
+        Network::new(
+            vec![DVec3::ZERO; 2 * n],
+            vec![false; 2 * n],
+            Links {
+                i: (0..n as u32).map(|k| 2 * k).collect(),
+                j: (0..n as u32).map(|k| 2 * k + 1).collect(),
+                stiffness: vec![1.0; n],
+                viscosity: vec![f64::INFINITY; n],
+                rest_length0: vec![2.0; n],
+                rest_length: vec![2.0; n],
+                intact: vec![true; n],
+            },
+        )
+    }
+
+    /// Links parallel to z, from z = −1 to 1, passing the centre (the origin) on straight
+    /// lines: link k at (t − t_k, y_k) in x, y. Its segment is at distance
+    /// √((t − t_k)² + y_k²) from the centre.
+    fn passing(passes: Vec<(f64, f64)>) -> impl FnMut(f64, &mut Vec<DVec3>) -> DVec3 {
+        move |t, pos| {
+            pos.clear();
+            for &(tk, yk) in &passes {
+                pos.push(DVec3::new(t - tk, yk, -1.0));
+                pos.push(DVec3::new(t - tk, yk, 1.0));
+            }
+            DVec3::ZERO
+        }
+    }
+
+    const R: f64 = 0.8;
+
+    /// When a link at closest distance R − depth first meets the ball of radius R.
+    fn meets(tk: f64, depth: f64) -> f64 {
+        let y = R - depth;
+        tk - (R * R - y * y).sqrt()
+    }
+
+    #[test]
+    fn a_graze_between_the_samples_is_found_at_its_time() {
+        // Closest at t = 0.375, 10⁻⁶ inside the ball, inside it for ±1.3·10⁻³ only, while the
+        // samples at t = 0, 0.25, …, 1 all see the link ≥ 0.0097 outside it.
+        let (tk, y) = (0.375, R - 1e-6);
+        for k in 0..=4 {
+            let t = 0.25 * k as f64;
+            assert!(((t - tk).powi(2) + y * y).sqrt() > R + 0.009);
+        }
+        let te = links(1)
+            .first_meeting(0.0, 1.0, R, 4, &mut Vec::new(), passing(vec![(tk, y)]))
+            .expect("the graze meets the ball");
+        let exact = meets(tk, 1e-6);
+        assert!((te - exact).abs() < 1e-12, "{te} vs {exact}");
+    }
+
+    #[test]
+    fn a_graze_that_stays_clear_is_not_an_event() {
+        let te = links(1).first_meeting(
+            0.0,
+            1.0,
+            R,
+            4,
+            &mut Vec::new(),
+            passing(vec![(0.375, R + 1e-9)]),
+        );
+        assert_eq!(te, None);
+    }
+
+    #[test]
+    fn the_first_of_several_meetings_is_found() {
+        // A deep pass (met at 0.706, sampled inside the ball at 0.75), a clear one, and a graze at 0.3
+        // (between samples): the graze comes first.
+        let passes = vec![(1.5, 0.1), (0.45, R + 1e-7), (0.3, R - 1e-6)];
+        let te = links(3)
+            .first_meeting(0.0, 1.0, R, 4, &mut Vec::new(), passing(passes.clone()))
+            .expect("links meet the ball");
+        let exact = meets(0.3, 1e-6);
+        assert!((te - exact).abs() < 1e-12, "{te} vs {exact}");
+        // Without the graze, the deep pass.
+        let te = links(2)
+            .first_meeting(
+                0.0,
+                1.0,
+                R,
+                4,
+                &mut Vec::new(),
+                passing(passes[..2].to_vec()),
+            )
+            .expect("links meet the ball");
+        let exact = meets(1.5, R - 0.1);
+        assert!((te - exact).abs() < 1e-12, "{te} vs {exact}");
     }
 }
