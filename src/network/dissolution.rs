@@ -77,42 +77,88 @@ impl Network {
         mut at: impl FnMut(f64, &mut Vec<DVec3>) -> DVec3,
     ) -> Option<f64> {
         let l = &self.links;
-        let intact: Vec<usize> = (0..l.len()).filter(|&e| l.intact[e]).collect();
-        if intact.is_empty() || t1 <= t0 {
+        if t1 <= t0 || !l.intact.iter().any(|&k| k) {
             return None;
         }
         let samples = samples.max(1);
         let resolution = (t1 - t0) * 0.5f64.powi(BISECTIONS as i32);
-        let sample =
-            |t: f64, pos: &mut Vec<DVec3>, at: &mut dyn FnMut(f64, &mut Vec<DVec3>) -> DVec3| {
-                let centre = at(t, pos);
-                let probes: Vec<Probe> = intact
-                    .par_iter()
-                    .with_min_len(1024)
-                    .map(|&e| Probe {
-                        link: e,
-                        clearance: self.link_clearance(e, pos, centre, radius),
-                        a: pos[l.i[e] as usize],
-                        b: pos[l.j[e] as usize],
-                    })
-                    .collect();
-                Sample { t, centre, probes }
-            };
-        let mut lo = sample(t0, pos, &mut at);
+        // Every link's clearance at a sampled time (+∞ for destroyed ones).
+        let clearances = |pos: &[DVec3], centre: DVec3, out: &mut Vec<f64>| {
+            (0..l.len())
+                .into_par_iter()
+                .with_min_len(1024)
+                .map(|e| {
+                    if l.intact[e] {
+                        self.link_clearance(e, pos, centre, radius)
+                    } else {
+                        f64::INFINITY
+                    }
+                })
+                .collect_into_vec(out);
+        };
+        let (mut c_lo, mut c_hi) = (Vec::new(), Vec::new());
+        let mut centre_lo = at(t0, pos);
+        clearances(pos, centre_lo, &mut c_lo);
+        let mut pos_lo = pos.clone();
+        let mut t_lo = t0;
         for k in 1..=samples {
-            let t = if k == samples {
+            let t_hi = if k == samples {
                 t1
             } else {
                 t0 + (t1 - t0) * k as f64 / samples as f64
             };
-            let hi = sample(t, pos, &mut at);
-            let (a, b) = doubtful(&lo, &hi);
-            if !a.probes.is_empty() {
+            let centre_hi = at(t_hi, pos);
+            clearances(pos, centre_hi, &mut c_hi);
+            let dc = (centre_hi - centre_lo).length();
+            let doubtful: Vec<usize> = (0..l.len())
+                .into_par_iter()
+                .with_min_len(1024)
+                .filter(|&e| {
+                    let (i, j) = (l.i[e] as usize, l.j[e] as usize);
+                    let moved = (pos[i] - pos_lo[i])
+                        .length()
+                        .max((pos[j] - pos_lo[j]).length())
+                        + dc;
+                    c_hi[e] <= 0.0 || c_lo[e] + c_hi[e] <= PATH_SAFETY * moved
+                })
+                .collect();
+            if !doubtful.is_empty() {
+                let probes = |p: &[DVec3], c: &[f64]| {
+                    doubtful
+                        .iter()
+                        .map(|&e| Probe {
+                            link: e,
+                            clearance: c[e],
+                            a: p[l.i[e] as usize],
+                            b: p[l.j[e] as usize],
+                        })
+                        .collect()
+                };
+                let a = Sample {
+                    t: t_lo,
+                    centre: centre_lo,
+                    probes: probes(&pos_lo, &c_lo),
+                };
+                let b = Sample {
+                    t: t_hi,
+                    centre: centre_hi,
+                    probes: probes(pos, &c_hi),
+                };
                 if let Some(te) = self.search(a, b, radius, resolution, pos, &mut at) {
                     return Some(te);
                 }
             }
-            lo = hi;
+            // search() moved the positions: the sampled ones are made again.
+            centre_lo = if doubtful.is_empty() {
+                std::mem::swap(&mut pos_lo, pos);
+                centre_hi
+            } else {
+                let c = at(t_hi, &mut pos_lo);
+                debug_assert_eq!(c, centre_hi);
+                c
+            };
+            std::mem::swap(&mut c_lo, &mut c_hi);
+            t_lo = t_hi;
         }
         None
     }
