@@ -8,17 +8,26 @@ use rayon::prelude::*;
 
 use super::Network;
 
-/// Distance from `c` to the segment [a, b].
+/// Distance from `c` to the segment [a, b]. Where the nearest point is an end, the distance
+/// is that end's own, |a − c| or |b − c|, computed from the end alone: the links that share a
+/// node nearest the centre then have bitwise the same distance, so they meet the ball at the
+/// same time (a + (b − a)·1 need not round to b, which split such ties arbitrarily).
 #[inline]
 pub fn segment_distance(a: DVec3, b: DVec3, c: DVec3) -> f64 {
     let d = b - a;
     let len2 = d.length_squared();
-    let t = if len2 > 0.0 {
-        ((c - a).dot(d) / len2).clamp(0.0, 1.0)
+    let s = if len2 > 0.0 {
+        (c - a).dot(d) / len2
     } else {
         0.0
     };
-    (a + d * t - c).length()
+    if s <= 0.0 {
+        (a - c).length()
+    } else if s >= 1.0 {
+        (b - c).length()
+    } else {
+        (a + d * s - c).length()
+    }
 }
 
 /// Halvings of an interval when locating a meeting (2⁻⁴⁸ of the step: below rounding).
@@ -299,6 +308,24 @@ mod tests {
     }
 
     const R: f64 = 0.8;
+
+    #[test]
+    fn links_that_share_the_nearest_node_are_equally_far() {
+        // Node p nearest the centre on links to q (p first or second): the same distance,
+        // to the bit, |p − c|, whichever end p is.
+        let mut rng = crate::rng::SplitMix64::new(7);
+        let mut u = || 2.0 * rng.uniform() - 1.0;
+        for _ in 0..10_000 {
+            let c = DVec3::new(u(), u(), u());
+            let n = DVec3::new(u(), u(), u()).normalize_or(DVec3::X);
+            let p = c + n * (0.5 + 0.3 * u());
+            // q beyond p as seen from c (the nearest point of the segment is p).
+            let q = p + n * (0.2 + 0.1 * u()) + n.any_orthonormal_vector() * 0.1 * u();
+            let d = (p - c).length();
+            assert_eq!(segment_distance(p, q, c), d);
+            assert_eq!(segment_distance(q, p, c), d);
+        }
+    }
 
     /// When a link at closest distance R − depth first meets the ball of radius R.
     fn meets(tk: f64, depth: f64) -> f64 {
