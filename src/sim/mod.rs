@@ -117,7 +117,7 @@ fn check_start(cfg: &LoadedConfig, network: &Network) -> Result<()> {
     Ok(())
 }
 
-/// Points per step at which the dissolution sphere's clearance is sampled before bisection.
+/// Points per step at which the links' clearances are sampled before the search narrows.
 const DISSOLUTION_SAMPLES: usize = 4;
 
 /// A simulation in progress.
@@ -325,8 +325,9 @@ impl Simulation {
     /// Event location (SPEC §6): when an intact link meets the dissolution sphere inside the
     /// step just taken from `t0`, the step is cut back to the first such time, the state there
     /// taken from the continuous extension; [`Simulation::dissolve`] then destroys the link(s)
-    /// and restarts the integrator. The clearance is sampled at four points of the step and
-    /// the first sign change bisected, so which links go does not depend on where steps end.
+    /// and restarts the integrator. The links' clearances are sampled at four points of the
+    /// step and the intervals where they cross zero, or may dip below it, halved
+    /// ([`Network::first_meeting`]), so which links go does not depend on where steps end.
     fn cut_at_dissolution(&mut self, t0: f64, radius: f64) {
         let t1 = self.t;
         let layout = self.dynamics.layout;
