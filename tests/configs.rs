@@ -97,7 +97,7 @@ fn paper_config_is_the_default_but_for_the_printed_equation_13() {
 }
 
 #[test]
-fn paper_cases_differ_only_in_the_network_law() {
+fn paper_cases_differ_only_in_the_network_law_and_the_dissolving_tolerance() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs");
     for (name, e, eta, diss) in [
         ("E25_hookean", 25.0, f64::INFINITY, false),
@@ -129,10 +129,17 @@ fn paper_cases_differ_only_in_the_network_law() {
         d.network.stiffness = 25.0;
         d.network.viscosity = f64::INFINITY;
         d.network.dissolution = false;
+        if diss {
+            // The dissolving cases run at the tolerance where their events have converged
+            // (docs/results.md, "Dissolution events converge").
+            assert_eq!((c.run.ode.rtol, c.run.ode.atol), (1e-7, 1e-9), "{name}");
+            d.run.ode.rtol = paper_defaults().run.ode.rtol;
+            d.run.ode.atol = paper_defaults().run.ode.atol;
+        }
         assert_eq!(
             d,
             paper_defaults(),
-            "{name} changes more than the network law"
+            "{name} changes more than the network law (and, dissolving, the tolerance)"
         );
     }
 }
