@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::swimnet;
+use common::{ok, swimnet};
 use std::fs;
 use std::path::Path;
 
@@ -32,14 +32,6 @@ backend = "cpu"
 rtol = 1e-5
 atol = 1e-7
 "#;
-
-fn ok(out: &std::process::Output) {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
 
 /// A column of a CSV file, by header name.
 fn column(path: &Path, name: &str) -> Vec<f64> {

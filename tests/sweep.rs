@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::swimnet;
+use common::{ok, swimnet};
 use std::fs;
 use std::path::Path;
 
@@ -44,16 +44,6 @@ fn setup(dir: &Path, grid: &str) -> String {
     let p = dir.join("sweep.toml");
     fs::write(&p, grid).unwrap();
     p.to_str().unwrap().to_string()
-}
-
-fn ok(out: &std::process::Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 /// summary.csv without the columns that depend on the wall clock.

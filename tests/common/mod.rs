@@ -12,6 +12,18 @@ pub fn swimnet(args: &[&str]) -> Output {
         .expect("the swimnet binary runs")
 }
 
+/// The output of a command that must have succeeded (else its stdout and stderr are shown);
+/// returns its stdout.
+pub fn ok(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 /// A fresh temporary folder.
 pub fn tempdir() -> tempfile::TempDir {
     tempfile::tempdir().expect("a temporary folder")
