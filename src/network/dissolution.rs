@@ -128,7 +128,7 @@ impl Network {
                         .length()
                         .max((pos[j] - pos_lo[j]).length())
                         + dc;
-                    c_hi[e] <= 0.0 || c_lo[e] + c_hi[e] <= PATH_SAFETY * moved
+                    may_meet(c_lo[e], c_hi[e], moved)
                 })
                 .collect();
             if !doubtful.is_empty() {
@@ -242,6 +242,14 @@ impl Network {
     }
 }
 
+/// Whether a link with clearances `ca`, `cb` at the ends of an interval, whose ends and the
+/// centre moved at most `moved` (the larger chord of its ends plus the centre's), may meet the
+/// ball in it: it does by the end (cb ≤ 0), or its clearance is not proved positive throughout
+/// (c stays above (ca + cb − D)/2 with D = `PATH_SAFETY` · moved bounding its change).
+fn may_meet(ca: f64, cb: f64, moved: f64) -> bool {
+    cb <= 0.0 || ca + cb <= PATH_SAFETY * moved
+}
+
 /// The links of two samples that may meet the ball between them: those with c(b) ≤ 0, and
 /// those whose clearances do not prove them clear, c(a) + c(b) ≤ D (D bounds the change of
 /// c over the interval, from the chords of its ends and the centre's).
@@ -253,7 +261,7 @@ fn doubtful(a: &Sample, b: &Sample) -> (Sample, Sample) {
         .zip(&b.probes)
         .filter(|(p, q)| {
             let moved = (q.a - p.a).length().max((q.b - p.b).length()) + dc;
-            q.clearance <= 0.0 || p.clearance + q.clearance <= PATH_SAFETY * moved
+            may_meet(p.clearance, q.clearance, moved)
         })
         .map(|(p, q)| (*p, *q))
         .unzip();
