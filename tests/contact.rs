@@ -9,6 +9,7 @@ use common::swimnet;
 use glam::DVec3;
 use std::fs;
 use std::path::Path;
+use swimnet::network::dissolution::MeetingWork;
 use swimnet::network::{Links, Network};
 use swimnet::ode::{Dopri5, OdeOptions, Rhs};
 
@@ -195,7 +196,7 @@ fn event_location_finds_the_time_a_segment_meets_the_sphere() {
             },
         );
         let (mut t, mut y) = (0.0, vec![2.0, -1.0, 0.0, 2.0, 1.0, 0.0]);
-        let mut pos = Vec::new();
+        let mut meeting = MeetingWork::default();
         let mut found = None;
         let mut steps = 0;
         while found.is_none() && t < 2.0 {
@@ -203,7 +204,7 @@ fn event_location_finds_the_time_a_segment_meets_the_sphere() {
             ig.step(&mut Closing, &mut t, &mut y, 2.0).unwrap();
             steps += 1;
             let mut state = vec![0.0; 6];
-            found = net.first_meeting(t0, t, radius, 4, &mut pos, |s, pos| {
+            found = net.first_meeting(t0, t, radius, 4, &mut meeting, |s, pos| {
                 assert!(ig.interpolate(s, &mut state));
                 pos.clear();
                 pos.push(DVec3::new(state[0], state[1], state[2]));

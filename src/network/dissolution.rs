@@ -46,6 +46,18 @@ struct Probe {
     b: DVec3,
 }
 
+/// Scratch of [`Network::first_meeting`], kept between steps so that the search allocates
+/// nothing once the buffers have grown: the node positions at the two ends of a sampled
+/// interval and at the midpoints of the search, every link's clearance at the two ends.
+#[derive(Debug, Default)]
+pub struct MeetingWork {
+    lo: Vec<DVec3>,
+    hi: Vec<DVec3>,
+    mid: Vec<DVec3>,
+    c_lo: Vec<f64>,
+    c_hi: Vec<f64>,
+}
+
 /// The probed links at one time, and the centre then.
 struct Sample {
     t: f64,
@@ -82,7 +94,7 @@ impl Network {
         t1: f64,
         radius: f64,
         samples: usize,
-        pos: &mut Vec<DVec3>,
+        work: &mut MeetingWork,
         mut at: impl FnMut(f64, &mut Vec<DVec3>) -> DVec3,
     ) -> Option<f64> {
         let l = &self.links;
@@ -105,10 +117,15 @@ impl Network {
                 })
                 .collect_into_vec(out);
         };
-        let (mut c_lo, mut c_hi) = (Vec::new(), Vec::new());
-        let mut centre_lo = at(t0, pos);
-        clearances(pos, centre_lo, &mut c_lo);
-        let mut pos_lo = pos.clone();
+        let MeetingWork {
+            lo,
+            hi,
+            mid,
+            c_lo,
+            c_hi,
+        } = work;
+        let mut centre_lo = at(t0, lo);
+        clearances(lo, centre_lo, c_lo);
         let mut t_lo = t0;
         for k in 1..=samples {
             let t_hi = if k == samples {
@@ -116,19 +133,20 @@ impl Network {
             } else {
                 t0 + (t1 - t0) * k as f64 / samples as f64
             };
-            let centre_hi = at(t_hi, pos);
-            clearances(pos, centre_hi, &mut c_hi);
+            let centre_hi = at(t_hi, hi);
+            clearances(hi, centre_hi, c_hi);
             let dc = (centre_hi - centre_lo).length();
+            let (pos_lo, pos_hi, cl, ch) = (&*lo, &*hi, &*c_lo, &*c_hi);
             let doubtful: Vec<usize> = (0..l.len())
                 .into_par_iter()
                 .with_min_len(1024)
                 .filter(|&e| {
                     let (i, j) = (l.i[e] as usize, l.j[e] as usize);
-                    let moved = (pos[i] - pos_lo[i])
+                    let moved = (pos_hi[i] - pos_lo[i])
                         .length()
-                        .max((pos[j] - pos_lo[j]).length())
+                        .max((pos_hi[j] - pos_lo[j]).length())
                         + dc;
-                    may_meet(c_lo[e], c_hi[e], moved)
+                    may_meet(cl[e], ch[e], moved)
                 })
                 .collect();
             if !doubtful.is_empty() {
@@ -146,27 +164,20 @@ impl Network {
                 let a = Sample {
                     t: t_lo,
                     centre: centre_lo,
-                    probes: probes(&pos_lo, &c_lo),
+                    probes: probes(pos_lo, cl),
                 };
                 let b = Sample {
                     t: t_hi,
                     centre: centre_hi,
-                    probes: probes(pos, &c_hi),
+                    probes: probes(pos_hi, ch),
                 };
-                if let Some(te) = self.search(a, b, radius, resolution, pos, &mut at) {
+                if let Some(te) = self.search(a, b, radius, resolution, mid, &mut at) {
                     return Some(te);
                 }
             }
-            // search() moved the positions: the sampled ones are made again.
-            centre_lo = if doubtful.is_empty() {
-                std::mem::swap(&mut pos_lo, pos);
-                centre_hi
-            } else {
-                let c = at(t_hi, &mut pos_lo);
-                debug_assert_eq!(c, centre_hi);
-                c
-            };
-            std::mem::swap(&mut c_lo, &mut c_hi);
+            std::mem::swap(lo, hi);
+            std::mem::swap(c_lo, c_hi);
+            centre_lo = centre_hi;
             t_lo = t_hi;
         }
         None
@@ -183,6 +194,7 @@ impl Network {
         pos: &mut Vec<DVec3>,
         at: &mut impl FnMut(f64, &mut Vec<DVec3>) -> DVec3,
     ) -> Option<f64> {
+        // `pos` is scratch: the positions at the midpoint, copied into its probes.
         let mid = 0.5 * (a.t + b.t);
         if b.t - a.t <= resolution || mid <= a.t || mid >= b.t {
             let met = b.probes.iter().any(|p| p.clearance <= 0.0);
@@ -351,7 +363,14 @@ mod tests {
             assert!(((t - tk).powi(2) + y * y).sqrt() > R + 0.009);
         }
         let te = links(1)
-            .first_meeting(0.0, 1.0, R, 4, &mut Vec::new(), passing(vec![(tk, y)]))
+            .first_meeting(
+                0.0,
+                1.0,
+                R,
+                4,
+                &mut MeetingWork::default(),
+                passing(vec![(tk, y)]),
+            )
             .expect("the graze meets the ball");
         let exact = meets(tk, 1e-6);
         assert!((te - exact).abs() < 1e-12, "{te} vs {exact}");
@@ -364,7 +383,7 @@ mod tests {
             1.0,
             R,
             4,
-            &mut Vec::new(),
+            &mut MeetingWork::default(),
             passing(vec![(0.375, R + 1e-9)]),
         );
         assert_eq!(te, None);
@@ -376,7 +395,14 @@ mod tests {
         // (between samples): the graze comes first.
         let passes = vec![(1.5, 0.1), (0.45, R + 1e-7), (0.3, R - 1e-6)];
         let te = links(3)
-            .first_meeting(0.0, 1.0, R, 4, &mut Vec::new(), passing(passes.clone()))
+            .first_meeting(
+                0.0,
+                1.0,
+                R,
+                4,
+                &mut MeetingWork::default(),
+                passing(passes.clone()),
+            )
             .expect("links meet the ball");
         let exact = meets(0.3, 1e-6);
         assert!((te - exact).abs() < 1e-12, "{te} vs {exact}");
@@ -387,7 +413,7 @@ mod tests {
                 1.0,
                 R,
                 4,
-                &mut Vec::new(),
+                &mut MeetingWork::default(),
                 passing(passes[..2].to_vec()),
             )
             .expect("links meet the ball");

@@ -23,6 +23,8 @@ pub struct Work {
     pub perturbed: Vec<f64>,
     pub column: Vec<f64>,
     pub rest_diagonal: Vec<(usize, f64)>,
+    /// Scratch of the dissolution events' search (`Network::first_meeting`).
+    pub meeting: crate::network::dissolution::MeetingWork,
 }
 
 /// How the stiff Jacobian of the linearly implicit steps is formed (`crate::ode::rosw`).

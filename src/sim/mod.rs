@@ -333,14 +333,14 @@ impl Simulation {
         let layout = self.dynamics.layout;
         let mut state = std::mem::take(&mut self.dynamics.work.state);
         state.resize(self.y.len(), 0.0);
-        let mut pos = std::mem::take(&mut self.dynamics.work.pos);
+        let mut meeting = std::mem::take(&mut self.dynamics.work.meeting);
         let integrator = &self.integrator;
         let hit = self.dynamics.network.first_meeting(
             t0,
             t1,
             radius,
             DISSOLUTION_SAMPLES,
-            &mut pos,
+            &mut meeting,
             |t, pos| {
                 let ok = integrator.interpolate(t, &mut state);
                 debug_assert!(ok, "t lies in the step just taken");
@@ -349,7 +349,7 @@ impl Simulation {
                 s.centre()
             },
         );
-        self.dynamics.work.pos = pos;
+        self.dynamics.work.meeting = meeting;
         self.dynamics.work.state = state;
         if let Some(te) = hit.filter(|&te| te < t1) {
             if self.integrator.interpolate(te, &mut self.y) {
