@@ -77,6 +77,9 @@ pub struct RunConfig {
     /// Where the network's node forces g + f_R are made: "auto" (on the device where the
     /// backend is a hardware GPU in f64), "host" or "device" (an f64 GPU required).
     pub network_forces: crate::solve::DeviceChoice,
+    /// Write steps.csv: every trial step of the integrator (size, error, outcome, the state
+    /// component that limited it), for finding out where a run spends its steps.
+    pub step_log: bool,
 }
 
 impl Default for RunConfig {
@@ -92,6 +95,7 @@ impl Default for RunConfig {
             ode: crate::ode::OdeOptions::default(),
             coupling: crate::solve::CoupledParams::default(),
             network_forces: crate::solve::DeviceChoice::Auto,
+            step_log: false,
         }
     }
 }

@@ -11,6 +11,7 @@ use crate::output::checkpoint::Checkpoint;
 use crate::output::progress::Progress;
 use crate::output::run_dir::{resolved_config, NewRunDir, RunLock, RunLog};
 use crate::output::snapshots::Snapshots;
+use crate::output::steps::StepLogWriter;
 use crate::output::summary::{Status, Summary};
 use crate::output::timeseries::TimeSeriesWriter;
 use crate::output::RunDir;
@@ -38,6 +39,8 @@ struct Driver {
     next_vtk: u64,
     next_checkpoint: u64,
     timeseries: TimeSeriesWriter,
+    /// steps.csv, with `run.step_log`.
+    steps: Option<StepLogWriter>,
     snapshots: Snapshots,
     log: RunLog,
     progress: Progress,
@@ -77,6 +80,15 @@ pub fn start_locked(
     )?;
     let (run, lock) = new.create(&text, &sim.reference, held)?;
     let timeseries = TimeSeriesWriter::create(&run.timeseries_path())?;
+    let steps = if sim.cfg.config.run.step_log {
+        sim.integrator.trace = Some(Vec::new());
+        Some(StepLogWriter::create(
+            &run.steps_path(),
+            sim.dynamics.layout,
+        )?)
+    } else {
+        None
+    };
     let log = run.log(false)?;
     let mut d = Driver {
         run,
@@ -85,6 +97,7 @@ pub fn start_locked(
         next_vtk: 0,
         next_checkpoint: 1,
         timeseries,
+        steps,
         snapshots: Snapshots::default(),
         log,
         progress: Progress::new(opts.progress),
@@ -161,6 +174,16 @@ pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Re
     sim.dynamics.warm.traction = ck.traction.iter().map(|a| DVec3::from_array(*a)).collect();
     sim.metrics = ck.metrics;
     let timeseries = TimeSeriesWriter::resume(&run.timeseries_path(), ck.timeseries_bytes)?;
+    let steps = if sim.cfg.config.run.step_log {
+        sim.integrator.trace = Some(Vec::new());
+        Some(StepLogWriter::resume(
+            &run.steps_path(),
+            ck.steps_bytes,
+            sim.dynamics.layout,
+        )?)
+    } else {
+        None
+    };
     let log = run.log(true)?;
     let mut d = Driver {
         run,
@@ -169,6 +192,7 @@ pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Re
         next_vtk: ck.next_vtk,
         next_checkpoint: ck.next_checkpoint,
         timeseries,
+        steps,
         snapshots: Snapshots { list: ck.snapshots },
         log,
         progress: Progress::new(opts.progress),
@@ -302,7 +326,11 @@ fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Resul
         if done {
             return Ok(());
         }
-        sim.advance(t_end)?;
+        // The trial steps go to steps.csv before an error of the step is passed on, so that a
+        // run that stops shows how it got there.
+        let advanced = sim.advance(t_end);
+        write_steps(sim, d)?;
+        advanced?;
         // The rows and snapshots inside the step, in time order.
         let mut wrote = false;
         loop {
@@ -347,6 +375,16 @@ fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Resul
     }
 }
 
+/// The integrator's trace of trial steps since the last call into steps.csv (with
+/// `run.step_log`).
+fn write_steps(sim: &mut Simulation, d: &mut Driver) -> Result<()> {
+    if let (Some(trace), Some(w)) = (&mut sim.integrator.trace, &mut d.steps) {
+        w.write(trace)?;
+        trace.clear();
+    }
+    Ok(())
+}
+
 /// The index of the first multiple of `interval` after `t` (t itself counts as reached when
 /// it is within rounding of a multiple).
 fn next_index(t: f64, interval: f64) -> u64 {
@@ -368,11 +406,15 @@ fn checkpoint(sim: &Simulation, d: &mut Driver) -> Result<()> {
         next_vtk: d.next_vtk,
         next_checkpoint: d.next_checkpoint,
         timeseries_bytes: d.timeseries.bytes(),
+        steps_bytes: d.steps.as_ref().map_or(0, |s| s.bytes()),
         snapshots: d.snapshots.list.clone(),
         wall_seconds: d.wall(),
     };
     // The time series must be on disk up to the length the checkpoint records.
     d.timeseries.sync()?;
+    if let Some(s) = &mut d.steps {
+        s.sync()?;
+    }
     ck.write(&d.run.checkpoint_path())?;
     write_summary(sim, d, Status::Running, None)?;
     d.log(&format!("checkpoint at t = {:.6e} s", sim.t));

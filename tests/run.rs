@@ -24,6 +24,7 @@ t_end = 0.04
 output_interval = 0.004
 vtk_interval = 0.02
 checkpoint_interval = 0.008
+step_log = true
 
 [run.ode]
 rtol = 1e-5
@@ -81,6 +82,27 @@ fn killed_run_resumes_to_the_same_result() {
     assert_eq!(
         fs::read(a.join("timeseries.csv")).unwrap(),
         fs::read(b.join("timeseries.csv")).unwrap()
+    );
+    // The step log too (cut back to the checkpoint on resume): one line per trial step.
+    let steps = fs::read_to_string(a.join("steps.csv")).unwrap();
+    assert_eq!(steps, fs::read_to_string(b.join("steps.csv")).unwrap());
+    let trials = sa["steps_accepted"].as_u64().unwrap() + sa["steps_rejected"].as_u64().unwrap();
+    assert_eq!(
+        steps.lines().count() as u64,
+        1 + trials,
+        "header and one line per trial"
+    );
+    let accepted = steps.lines().filter(|l| l.contains(",accepted,")).count() as u64;
+    assert_eq!(accepted, sa["steps_accepted"].as_u64().unwrap());
+    let starts: Vec<f64> = steps
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(starts[0], 0.0);
+    assert!(
+        starts.windows(2).all(|w| w[1] >= w[0]),
+        "trials in time order"
     );
     // Every output the run promises is there.
     for f in [

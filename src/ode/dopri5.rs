@@ -110,6 +110,45 @@ pub enum OdeMethod {
     Dopri5,
 }
 
+/// How a trial step ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepOutcome {
+    Accepted,
+    /// Its error norm exceeded 1 (or was not finite).
+    RejectedError,
+    /// The right-hand side's check of the end state refused it ([`Rhs::admissible`]).
+    RejectedContact,
+}
+
+impl StepOutcome {
+    pub fn name(self) -> &'static str {
+        match self {
+            StepOutcome::Accepted => "accepted",
+            StepOutcome::RejectedError => "rejected_error",
+            StepOutcome::RejectedContact => "rejected_contact",
+        }
+    }
+}
+
+/// One trial step, as the integrator's trace records it (`run.step_log`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepRecord {
+    /// Where the trial started, s.
+    pub t: f64,
+    pub h: f64,
+    /// The error norm (RMS of the weighted local error estimate; ≤ 1 passes).
+    pub err: f64,
+    pub outcome: StepOutcome,
+    /// A W-method step (else dopri5).
+    pub stiff: bool,
+    /// ρ = |k₇ − k₆|/|y₇ − y₆| of a dopri5 trial (0 for a W step).
+    pub rho: f64,
+    /// The state component with the largest weighted error, and its share of the norm
+    /// (|r_i| / |r|: 1 when it carries all of it).
+    pub dominant: usize,
+    pub dominant_share: f64,
+}
+
 /// Tolerances and step limits.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -184,6 +223,11 @@ pub struct Dopri5 {
     dense: Option<Dense>,
     /// The stiff Jacobian at the start of the current step.
     jac: StiffJacobian,
+    /// The component with the largest weighted error in the last trial and its r_i², and
+    /// Σ r_i² (for the trace).
+    worst: (usize, f64, f64),
+    /// When on, every trial step is recorded here (the caller drains it).
+    pub trace: Option<Vec<StepRecord>>,
 }
 
 impl Dopri5 {
@@ -197,6 +241,8 @@ impl Dopri5 {
             y_new: vec![0.0; dim],
             dense: None,
             jac: StiffJacobian::default(),
+            worst: (0, 0.0, 0.0),
+            trace: None,
         }
     }
 
@@ -298,6 +344,7 @@ impl Dopri5 {
         self.y_new.copy_from_slice(&self.tmp);
         let (rtol, atol) = (self.options.rtol, self.options.atol);
         let mut sum = 0.0;
+        let mut worst = (0, 0.0);
         for i in 0..n {
             let mut e = 0.0;
             for j in 0..7 {
@@ -306,8 +353,34 @@ impl Dopri5 {
             let sc = atol + rtol * y[i].abs().max(self.y_new[i].abs());
             let r = h * e / sc;
             sum += r * r;
+            if r * r > worst.1 {
+                worst = (i, r * r);
+            }
         }
+        self.worst = (worst.0, worst.1, sum);
         Ok((sum / n.max(1) as f64).sqrt())
+    }
+
+    /// Into the trace (when on): the trial just made from t with step h.
+    fn record(&mut self, t: f64, h: f64, err: f64, outcome: StepOutcome, stiff: bool) {
+        if self.trace.is_none() {
+            return;
+        }
+        let rho = if stiff { 0.0 } else { self.spectral_radius() };
+        let (dominant, top, sum) = self.worst;
+        let dominant_share = if sum > 0.0 { (top / sum).sqrt() } else { 0.0 };
+        if let Some(trace) = &mut self.trace {
+            trace.push(StepRecord {
+                t,
+                h,
+                err,
+                outcome,
+                stiff,
+                rho,
+                dominant,
+                dominant_share,
+            });
+        }
     }
 
     /// ρ ≈ |k₇ − k₆| / |y₇ − y₆|, the spectral radius of the Jacobian along the last trial step
@@ -359,11 +432,13 @@ impl Dopri5 {
                 }
             }
             if !self.jac.solve(s, &mut self.k[1 + st]) {
+                self.worst = (0, 0.0, 0.0);
                 return Ok(f64::INFINITY);
             }
         }
         let (rtol, atol) = (self.options.rtol, self.options.atol);
         let mut sum = 0.0;
+        let mut worst = (0, 0.0);
         for i in 0..n {
             let (mut acc, mut e) = (0.0, 0.0);
             for j in 0..4 {
@@ -374,7 +449,11 @@ impl Dopri5 {
             let sc = atol + rtol * y[i].abs().max(self.y_new[i].abs());
             let r = e / sc;
             sum += r * r;
+            if r * r > worst.1 {
+                worst = (i, r * r);
+            }
         }
+        self.worst = (worst.0, worst.1, sum);
         Ok((sum / n.max(1) as f64).sqrt())
     }
 
@@ -522,6 +601,7 @@ impl Dopri5 {
             let expo = if stiff { 1.0 / 3.0 } else { 0.2 };
             if !err.is_finite() {
                 // treat as a failed step: shrink hard
+                self.record(*t, h, err, StepOutcome::RejectedError, stiff);
                 self.state.h = 0.1 * h;
                 self.state.rejected += 1;
                 self.state.last_rejected = true;
@@ -536,12 +616,14 @@ impl Dopri5 {
                     // After MAX_INADMISSIBLE_TRIES halvings the step is taken as it is, and the
                     // caller judges the state it ends in.
                     inadmissible_tries += 1;
+                    self.record(*t, h, err, StepOutcome::RejectedContact, stiff);
                     self.state.h = 0.5 * h;
                     self.state.rejected += 1;
                     self.state.rejected_inadmissible += 1;
                     self.state.last_rejected = true;
                     continue;
                 }
+                self.record(*t, h, err, StepOutcome::Accepted, stiff);
                 let rho = if stiff {
                     self.finish_stiff(rhs, t_new)?;
                     0.0
@@ -599,6 +681,7 @@ impl Dopri5 {
                 self.state.last_rejected = false;
                 return Ok(());
             }
+            self.record(*t, h, err, StepOutcome::RejectedError, stiff);
             let fac = (0.9 * err.powf(-expo)).clamp(0.2, 1.0);
             self.state.h = h * fac;
             self.state.h_accurate = self.state.h;
@@ -662,6 +745,60 @@ mod tests {
             ig.step_fixed(&mut ExpSin, &mut t, &mut y, h).unwrap();
         }
         (y[0] - 2f64.sin().exp()).abs()
+    }
+
+    /// y₀′ = −λ(y₀ − cos t) − sin t (stiff, y₀ = cos t) beside y₁′ = −y₁/10 (smooth).
+    struct StiffAndSmooth;
+    impl Rhs for StiffAndSmooth {
+        fn eval(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<()> {
+            dy[0] = -2000.0 * (y[0] - t.cos()) - t.sin();
+            dy[1] = -0.1 * y[1];
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_trace_records_every_trial_and_what_limited_it() {
+        let mut ig = Dopri5::new(
+            2,
+            OdeOptions {
+                rtol: 1e-6,
+                atol: 1e-8,
+                stability_safety: 0.0,
+                ..OdeOptions::default()
+            },
+        );
+        ig.trace = Some(Vec::new());
+        let (mut t, mut y) = (0.0, vec![1.0, 1.0]);
+        while t < 1.0 {
+            ig.step(&mut StiffAndSmooth, &mut t, &mut y, 1.0).unwrap();
+        }
+        let trace = ig.trace.take().unwrap();
+        let accepted: Vec<&StepRecord> = trace
+            .iter()
+            .filter(|r| r.outcome == StepOutcome::Accepted)
+            .collect();
+        let rejected = trace.len() - accepted.len();
+        assert_eq!(accepted.len() as u64, ig.state.accepted);
+        assert_eq!(rejected as u64, ig.state.rejected);
+        // Without the stability cap the controller runs into the stiff component's stability
+        // limit (h·2000 ≈ 3.3) and is thrown back: rejections, each limited by y₀.
+        assert!(rejected > 0, "no rejection in {} trials", trace.len());
+        for r in trace.iter().filter(|r| r.outcome != StepOutcome::Accepted) {
+            assert_eq!(r.dominant, 0, "{r:?}");
+            assert!(r.err > 1.0 && r.dominant_share > 0.7, "{r:?}");
+        }
+        // The accepted steps tile [0, 1] in order, every one within the error test.
+        let mut at = 0.0;
+        for r in &accepted {
+            assert_eq!(r.t, at);
+            assert!(r.err <= 1.0 && !r.stiff && (0.0..=1.0).contains(&r.dominant_share));
+            at += r.h;
+        }
+        assert!((at - 1.0).abs() < 1e-12, "{at}");
+        // The stiffness estimate of the late steps sees λ = 2000.
+        let rho = accepted.last().unwrap().rho;
+        assert!((rho - 2000.0).abs() < 200.0, "ρ = {rho}");
     }
 
     #[test]

@@ -11,7 +11,7 @@
 pub mod dopri5;
 pub mod rosw;
 
-pub use dopri5::{Dopri5, Dopri5State, OdeMethod, OdeOptions};
+pub use dopri5::{Dopri5, Dopri5State, OdeMethod, OdeOptions, StepOutcome, StepRecord};
 pub use rosw::StiffJacobian;
 
 /// A right-hand side dy/dt = f(t, y).

@@ -12,7 +12,7 @@ use crate::ode::Dopri5State;
 use crate::sim::metrics::MetricsState;
 
 const MAGIC: &[u8; 12] = b"SWIMNET-CKPT";
-const VERSION: u32 = 3;
+const VERSION: u32 = 4;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {
@@ -32,6 +32,8 @@ pub struct Checkpoint {
     pub next_checkpoint: u64,
     /// Length of timeseries.csv when the checkpoint was taken.
     pub timeseries_bytes: u64,
+    /// Length of steps.csv then (0: no step log).
+    pub steps_bytes: u64,
     /// (t, file) of the snapshots written so far.
     pub snapshots: Vec<(f64, String)>,
     pub wall_seconds: f64,

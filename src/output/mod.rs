@@ -7,6 +7,7 @@
 //! DIR/newtonian.json     the Newtonian reference (cached per swimmer geometry)
 //! DIR/timeseries.csv     one row per output interval, flushed as it is written (timeseries.rs:
 //!                        its columns are one table, from which header, row and reader come)
+//! DIR/steps.csv        with `run.step_log`: one line per trial step of the integrator (steps.rs)
 //! DIR/summary.json       written at every checkpoint ("running") and at the end (summary.rs)
 //! DIR/checkpoint.bin     the latest checkpoint, atomic (checkpoint.rs)
 //! DIR/swimmer.pvd, DIR/network.pvd and DIR/vtk/*.vtu   snapshots for ParaView (snapshots.rs)
@@ -17,10 +18,12 @@
 //! folder, its creation, opening an existing run. Every file is written atomically
 //! ([`write_atomic`]) except the time series and the log, which are appended to and flushed.
 
+pub mod append;
 pub mod checkpoint;
 pub mod progress;
 pub mod run_dir;
 pub mod snapshots;
+pub mod steps;
 pub mod summary;
 pub mod timeseries;
 

@@ -249,6 +249,10 @@ impl RunDir {
         self.file("timeseries.csv")
     }
 
+    pub fn steps_path(&self) -> PathBuf {
+        self.file("steps.csv")
+    }
+
     pub fn summary_path(&self) -> PathBuf {
         self.file("summary.json")
     }

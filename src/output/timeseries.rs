@@ -5,10 +5,9 @@
 //! Numbers are written with 11 significant digits (`1.2345678901e-3`), counts as integers and
 //! flags as 0/1. Definitions of the quantities: docs/model.md, "Outputs".
 
-use std::fs::{File, OpenOptions};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
+use super::append::AppendFile;
 use super::io;
 use crate::error::{Error, Result};
 use crate::sim::metrics::Row;
@@ -183,57 +182,41 @@ pub fn read(path: &Path) -> Result<Vec<Row>> {
 /// The time series of a run being written: appended row by row, with its length kept (a
 /// checkpoint records it, so that a resumed run cuts the file back to it).
 pub struct TimeSeriesWriter {
-    path: PathBuf,
-    file: File,
-    bytes: u64,
+    file: AppendFile,
 }
 
 impl TimeSeriesWriter {
     /// A new file with its header.
     pub fn create(path: &Path) -> Result<Self> {
-        let mut file = io(path, File::create(path))?;
-        let header = format!("{}\n", header());
-        io(path, file.write_all(header.as_bytes()))?;
         Ok(TimeSeriesWriter {
-            path: path.to_path_buf(),
-            file,
-            bytes: header.len() as u64,
+            file: AppendFile::create(path, &header())?,
         })
     }
 
     /// An existing file cut back to `bytes` (its length at a checkpoint), to append to.
     pub fn resume(path: &Path, bytes: u64) -> Result<Self> {
-        let f = io(path, OpenOptions::new().write(true).open(path))?;
-        io(path, f.set_len(bytes))?;
-        drop(f);
-        let file = io(path, OpenOptions::new().append(true).open(path))?;
         Ok(TimeSeriesWriter {
-            path: path.to_path_buf(),
-            file,
-            bytes,
+            file: AppendFile::resume(path, bytes)?,
         })
     }
 
     /// Append a row (not yet flushed).
     pub fn append(&mut self, row: &Row) -> Result<()> {
-        let line = format!("{}\n", format_row(row));
-        io(&self.path, self.file.write_all(line.as_bytes()))?;
-        self.bytes += line.len() as u64;
-        Ok(())
+        self.file.line(&format_row(row))
     }
 
     pub fn flush(&mut self) -> Result<()> {
-        io(&self.path, self.file.flush())
+        self.file.flush()
     }
 
     /// Flush to the disk (before a checkpoint records the length).
     pub fn sync(&mut self) -> Result<()> {
-        io(&self.path, self.file.sync_data())
+        self.file.sync()
     }
 
     /// The file's length so far, bytes.
     pub fn bytes(&self) -> u64 {
-        self.bytes
+        self.file.bytes()
     }
 }
 

@@ -51,6 +51,26 @@ impl Layout {
         self.rest() + self.links
     }
 
+    /// What component `i` of a state vector is, as written in steps.csv: `centre.x`,
+    /// `orientation.w`, `phase`, `node 12.y`, `rest_length 7` (node and link numbers from 0).
+    pub fn component_name(&self, i: usize) -> String {
+        const XYZ: [&str; 3] = ["x", "y", "z"];
+        if i < ORIENTATION {
+            format!("centre.{}", XYZ[i - CENTRE])
+        } else if i < PHASE {
+            format!("orientation.{}", ["x", "y", "z", "w"][i - ORIENTATION])
+        } else if i == PHASE {
+            "phase".to_string()
+        } else if i < self.rest() {
+            let k = i - NODES;
+            format!("node {}.{}", k / 3, XYZ[k % 3])
+        } else if i < self.dim() {
+            format!("rest_length {}", i - self.rest())
+        } else {
+            format!("component {i} (outside the state)")
+        }
+    }
+
     /// A read-only view of the state (or rate) vector `y`.
     pub fn view<'a>(&self, y: &'a [f64]) -> State<'a> {
         debug_assert_eq!(y.len(), self.dim());
@@ -186,5 +206,25 @@ mod tests {
         let want = DMat3::from_quat(q) * DMat3::from_rotation_x(-0.7);
         assert!((rf.x_axis - want.x_axis).length() < 1e-15);
         assert!((rf.z_axis - want.z_axis).length() < 1e-15);
+    }
+
+    #[test]
+    fn component_names_follow_the_layout() {
+        let l = Layout { nodes: 3, links: 2 };
+        let names: Vec<String> = (0..l.dim() + 1).map(|i| l.component_name(i)).collect();
+        assert_eq!(names[0], "centre.x");
+        assert_eq!(names[2], "centre.z");
+        assert_eq!(names[3], "orientation.x");
+        assert_eq!(names[6], "orientation.w");
+        assert_eq!(names[7], "phase");
+        assert_eq!(names[8], "node 0.x");
+        assert_eq!(names[l.node_offset(2) + 1], "node 2.y");
+        assert_eq!(names[l.rest_offset() + 1], "rest_length 1");
+        assert!(names[l.dim()].contains("outside"));
+        // Every component of the state has a different name.
+        let mut unique = names[..l.dim()].to_vec();
+        unique.sort();
+        unique.dedup();
+        assert_eq!(unique.len(), l.dim());
     }
 }
