@@ -85,6 +85,7 @@ pub fn start_locked(
         Some(StepLogWriter::create(
             &run.steps_path(),
             sim.dynamics.layout,
+            sim.dynamics.repulsion.body_radius,
         )?)
     } else {
         None
@@ -180,6 +181,7 @@ pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Re
             &run.steps_path(),
             ck.steps_bytes,
             sim.dynamics.layout,
+            sim.dynamics.repulsion.body_radius,
         )?)
     } else {
         None
@@ -379,7 +381,7 @@ fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Resul
 /// `run.step_log`).
 fn write_steps(sim: &mut Simulation, d: &mut Driver) -> Result<()> {
     if let (Some(trace), Some(w)) = (&mut sim.integrator.trace, &mut d.steps) {
-        w.write(trace)?;
+        w.write(trace, &sim.y)?;
         trace.clear();
     }
     Ok(())

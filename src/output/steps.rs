@@ -12,6 +12,9 @@
 //! dominant          the state component with the largest weighted error: centre.x,
 //!                   orientation.w, phase, node 12.y, rest_length 7 (numbers from 0)
 //! dominant_share    its share of the error norm, |r_i|/|r| (1: it carries all of it)
+//! dominant_gap_um   when `dominant` is a network node: its distance from the body's surface,
+//!                   |y_k − X| − R_S, μm (< 0 inside), at the end of the accepted step that
+//!                   the trial belongs to (or where the run stopped); empty otherwise
 //! ```
 
 use std::path::Path;
@@ -21,12 +24,20 @@ use crate::error::Result;
 use crate::ode::StepRecord;
 use crate::sim::state::Layout;
 
-pub const HEADER: &str = "t_s,h_s,error_norm,outcome,method,rho_per_s,dominant,dominant_share";
+pub const HEADER: &str =
+    "t_s,h_s,error_norm,outcome,method,rho_per_s,dominant,dominant_share,dominant_gap_um";
 
-/// One line of steps.csv.
-pub fn format_record(r: &StepRecord, layout: &Layout) -> String {
+/// One line of steps.csv; `y` the state at the end of the step the trial belongs to.
+pub fn format_record(r: &StepRecord, layout: &Layout, y: &[f64], body_radius: f64) -> String {
+    let gap = layout
+        .node_of_component(r.dominant)
+        .map(|k| {
+            let s = layout.view(y);
+            format!("{:.6e}", (s.node(k) - s.centre()).length() - body_radius)
+        })
+        .unwrap_or_default();
     format!(
-        "{:.12e},{:.6e},{:.6e},{},{},{:.6e},{},{:.6}",
+        "{:.12e},{:.6e},{:.6e},{},{},{:.6e},{},{:.6},{gap}",
         r.t,
         r.h,
         r.err,
@@ -43,27 +54,31 @@ pub fn format_record(r: &StepRecord, layout: &Layout) -> String {
 pub struct StepLogWriter {
     file: AppendFile,
     layout: Layout,
+    body_radius: f64,
 }
 
 impl StepLogWriter {
-    pub fn create(path: &Path, layout: Layout) -> Result<Self> {
+    pub fn create(path: &Path, layout: Layout, body_radius: f64) -> Result<Self> {
         Ok(StepLogWriter {
             file: AppendFile::create(path, HEADER)?,
             layout,
+            body_radius,
         })
     }
 
-    pub fn resume(path: &Path, bytes: u64, layout: Layout) -> Result<Self> {
+    pub fn resume(path: &Path, bytes: u64, layout: Layout, body_radius: f64) -> Result<Self> {
         Ok(StepLogWriter {
             file: AppendFile::resume(path, bytes)?,
             layout,
+            body_radius,
         })
     }
 
-    /// Append the records and flush.
-    pub fn write(&mut self, records: &[StepRecord]) -> Result<()> {
+    /// Append the records of one step (its trials; `y` the state it ended in) and flush.
+    pub fn write(&mut self, records: &[StepRecord], y: &[f64]) -> Result<()> {
         for r in records {
-            self.file.line(&format_record(r, &self.layout))?;
+            let line = format_record(r, &self.layout, y, self.body_radius);
+            self.file.line(&line)?;
         }
         if !records.is_empty() {
             self.file.flush()?;
@@ -98,7 +113,12 @@ mod tests {
             dominant: layout.node_offset(3) + 2,
             dominant_share: 0.9,
         };
-        let line = format_record(&r, &layout);
+        // Body centre at (1, 0, 0), node 3 at (1, 0, 2.5): 2.5 − R_S from the surface.
+        let mut y = vec![0.0; layout.dim()];
+        y[0] = 1.0;
+        y[layout.node_offset(3)] = 1.0;
+        y[layout.node_offset(3) + 2] = 2.5;
+        let line = format_record(&r, &layout, &y, 0.5);
         let cells: Vec<&str> = line.split(',').collect();
         assert_eq!(cells.len(), HEADER.split(',').count(), "{line}");
         assert_eq!(cells[0].parse::<f64>().unwrap(), 0.25);
@@ -106,5 +126,10 @@ mod tests {
         assert_eq!(cells[4], "dopri5");
         assert_eq!(cells[6], "node 3.z");
         assert_eq!(cells[7].parse::<f64>().unwrap(), 0.9);
+        assert_eq!(cells[8].parse::<f64>().unwrap(), 2.0);
+        // Not a node: no gap.
+        let body = StepRecord { dominant: 4, ..r };
+        let line = format_record(&body, &layout, &y, 0.5);
+        assert!(line.ends_with(",orientation.y,0.900000,"), "{line}");
     }
 }

@@ -71,6 +71,11 @@ impl Layout {
         }
     }
 
+    /// The network node whose position component `i` is, if it is one.
+    pub fn node_of_component(&self, i: usize) -> Option<usize> {
+        (NODES..self.rest()).contains(&i).then(|| (i - NODES) / 3)
+    }
+
     /// A read-only view of the state (or rate) vector `y`.
     pub fn view<'a>(&self, y: &'a [f64]) -> State<'a> {
         debug_assert_eq!(y.len(), self.dim());
@@ -221,6 +226,9 @@ mod tests {
         assert_eq!(names[l.node_offset(2) + 1], "node 2.y");
         assert_eq!(names[l.rest_offset() + 1], "rest_length 1");
         assert!(names[l.dim()].contains("outside"));
+        assert_eq!(l.node_of_component(l.node_offset(2) + 2), Some(2));
+        assert_eq!(l.node_of_component(7), None);
+        assert_eq!(l.node_of_component(l.rest_offset()), None);
         // Every component of the state has a different name.
         let mut unique = names[..l.dim()].to_vec();
         unique.sort();
