@@ -80,16 +80,7 @@ pub fn start_locked(
     )?;
     let (run, lock) = new.create(&text, &sim.reference, held)?;
     let timeseries = TimeSeriesWriter::create(&run.timeseries_path())?;
-    let steps = if sim.cfg.config.run.step_log {
-        sim.integrator.trace = Some(Vec::new());
-        Some(StepLogWriter::create(
-            &run.steps_path(),
-            sim.dynamics.layout,
-            sim.dynamics.repulsion.body_radius,
-        )?)
-    } else {
-        None
-    };
+    let steps = step_log(&mut sim, &run, None)?;
     let log = run.log(false)?;
     let mut d = Driver {
         run,
@@ -175,17 +166,7 @@ pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Re
     sim.dynamics.warm.traction = ck.traction.iter().map(|a| DVec3::from_array(*a)).collect();
     sim.metrics = ck.metrics;
     let timeseries = TimeSeriesWriter::resume(&run.timeseries_path(), ck.timeseries_bytes)?;
-    let steps = if sim.cfg.config.run.step_log {
-        sim.integrator.trace = Some(Vec::new());
-        Some(StepLogWriter::resume(
-            &run.steps_path(),
-            ck.steps_bytes,
-            sim.dynamics.layout,
-            sim.dynamics.repulsion.body_radius,
-        )?)
-    } else {
-        None
-    };
+    let steps = step_log(&mut sim, &run, Some(ck.steps_bytes))?;
     let log = run.log(true)?;
     let mut d = Driver {
         run,
@@ -375,6 +356,25 @@ fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Resul
             }
         }
     }
+}
+
+/// With `run.step_log`: the integrator's trace turned on and steps.csv, new (`resume_at`
+/// None) or cut back to a checkpoint's length.
+fn step_log(
+    sim: &mut Simulation,
+    run: &RunDir,
+    resume_at: Option<u64>,
+) -> Result<Option<StepLogWriter>> {
+    if !sim.cfg.config.run.step_log {
+        return Ok(None);
+    }
+    sim.integrator.trace = Some(Vec::new());
+    let (path, layout) = (run.steps_path(), sim.dynamics.layout);
+    let radius = sim.dynamics.repulsion.body_radius;
+    Ok(Some(match resume_at {
+        None => StepLogWriter::create(&path, layout, radius)?,
+        Some(bytes) => StepLogWriter::resume(&path, bytes, layout, radius)?,
+    }))
 }
 
 /// The integrator's trace of trial steps since the last call into steps.csv (with

@@ -61,9 +61,8 @@ impl Layout {
             format!("orientation.{}", ["x", "y", "z", "w"][i - ORIENTATION])
         } else if i == PHASE {
             "phase".to_string()
-        } else if i < self.rest() {
-            let k = i - NODES;
-            format!("node {}.{}", k / 3, XYZ[k % 3])
+        } else if let Some(k) = self.node_of_component(i) {
+            format!("node {k}.{}", XYZ[(i - NODES) % 3])
         } else if i < self.dim() {
             format!("rest_length {}", i - self.rest())
         } else {
