@@ -223,6 +223,13 @@ fn shards_partition_the_grid_and_run_side_by_side() {
             .to_string();
         assert_eq!(starts(&out, &id), 1, "case {id} ran once");
     }
+    // Three processes appended to one log: every line whole, none run into another.
+    let log = fs::read_to_string(out.join("sweep.log")).unwrap();
+    for line in log.lines() {
+        let whole = line.contains(" cases selected, ")
+            || (line.starts_with("00") && line.matches("_stiffness-").count() == 1);
+        assert!(whole, "a torn line in sweep.log: {line:?}\n{log}");
+    }
     let r = swimnet(&["sweep", &sweep, "--out", &o, "--shard", "3/3"]);
     assert!(String::from_utf8_lossy(&r.stderr).contains("0 ≤ I < N"));
 }

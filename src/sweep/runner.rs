@@ -172,8 +172,10 @@ pub fn run(sweep: &Sweep, out: &Path, opts: &SweepOptions) -> Result<Vec<CaseRep
         if !opts.quiet {
             eprintln!("swimnet sweep: {line}");
         }
+        // One write per line: shards of an array append to the same log, and with O_APPEND
+        // only a single write lands whole (`writeln!` writes the text and the newline apart).
         if let Ok(mut f) = log.lock() {
-            let _ = writeln!(f, "{line}");
+            let _ = f.write_all(format!("{line}\n").as_bytes());
         }
     };
     say(format!(
