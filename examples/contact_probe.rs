@@ -16,7 +16,10 @@
 //! θ_F moved by φ), everything else held: for the sphere the model means, only the
 //! flagellum's low harmonics in φ would show; the body mesh's elements add high ones.
 //!
-//! NODES is a comma-separated list of node numbers (from 0, as in steps.csv).
+//! NODES is a comma-separated list of node numbers (from 0, as in steps.csv). Further
+//! arguments `KEY=VALUE` change the checkpoint's config before the state is evaluated (a TOML
+//! value at a dotted key, e.g. `mesh.body_vertices=454`: the same state with a finer body mesh);
+//! the network must stay the same.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -28,8 +31,33 @@ use swimnet::ode::Rhs;
 use swimnet::output::RunDir;
 use swimnet::sim::Simulation;
 
-const USAGE: &str =
-    "usage: contact_probe RUN_DIR radial NODES [STEP_UM] | RUN_DIR turn NODES [POINTS]";
+const USAGE: &str = "usage: contact_probe RUN_DIR radial NODES [STEP_UM] [KEY=VALUE ...] | \
+                     RUN_DIR turn NODES [POINTS] [KEY=VALUE ...]";
+
+/// The config text with `key = value` set (a dotted key into nested tables).
+fn with_setting(text: &str, setting: &str) -> Result<String, String> {
+    let bad = || format!("{setting:?}: expected KEY=VALUE with a dotted key and a TOML value");
+    let (key, value) = setting.split_once('=').ok_or_else(bad)?;
+    let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        .map_err(|_| bad())?
+        .remove("v")
+        .ok_or_else(bad)?;
+    let mut root: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    let mut table = &mut root;
+    for part in &parts[..parts.len() - 1] {
+        table = table
+            .get_mut(*part)
+            .and_then(|t| t.as_table_mut())
+            .ok_or(format!("{setting:?}: the config has no table {part:?}"))?;
+    }
+    let last = parts[parts.len() - 1];
+    if !table.contains_key(last) {
+        return Err(format!("{setting:?}: the config has no key {key:?}"));
+    }
+    table.insert(last.to_string(), value);
+    toml::to_string(&root).map_err(|e| e.to_string())
+}
 
 fn main() -> ExitCode {
     match probe() {
@@ -42,7 +70,9 @@ fn main() -> ExitCode {
 }
 
 fn probe() -> Result<(), String> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let all: Vec<String> = std::env::args().skip(1).collect();
+    let (settings, args): (Vec<String>, Vec<String>) =
+        all.into_iter().partition(|a| a.contains('='));
     if args.len() < 3 || args.len() > 4 {
         return Err(USAGE.into());
     }
@@ -60,7 +90,11 @@ fn probe() -> Result<(), String> {
     let run = RunDir::at(&dir);
     let ck = run.checkpoint().map_err(|e| e.to_string())?;
     let source = run.checkpoint_path().display().to_string();
-    let config = Config::from_toml(&ck.config, &source).map_err(|e| e.to_string())?;
+    let mut text = ck.config.clone();
+    for setting in &settings {
+        text = with_setting(&text, setting)?;
+    }
+    let config = Config::from_toml(&text, &source).map_err(|e| e.to_string())?;
     let cfg = LoadedConfig {
         config,
         source,
