@@ -144,6 +144,18 @@ fn paper_cases_differ_only_in_the_network_law_and_the_dissolving_tolerance() {
     }
 }
 
+/// The resolved-body variant is the Hookean case with only the body's mesh refined.
+#[test]
+fn the_resolved_body_config_changes_only_the_body_mesh() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let load = |n: &str| LoadedConfig::from_file(&dir.join(n)).unwrap().config;
+    let fine = load("E25_hookean_body454.toml");
+    let mut paper = load("E25_hookean.toml");
+    assert_eq!((paper.mesh.body_vertices, fine.mesh.body_vertices), (115, 454));
+    paper.mesh.body_vertices = 454;
+    assert_eq!(paper, fine);
+}
+
 /// `swimnet info CONFIG` says what a run of the config will hold before anything is built:
 /// the lattice's node and anchor counts (10⁵ nodes: 102 400 and 6 300, the boundary of
 /// 32 × 32 faces on 100 layers), the anchor solve and the coupling sweeps each kind of
