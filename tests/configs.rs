@@ -151,7 +151,10 @@ fn the_resolved_body_config_changes_only_the_body_mesh() {
     let load = |n: &str| LoadedConfig::from_file(&dir.join(n)).unwrap().config;
     let fine = load("E25_hookean_body454.toml");
     let mut paper = load("E25_hookean.toml");
-    assert_eq!((paper.mesh.body_vertices, fine.mesh.body_vertices), (115, 454));
+    assert_eq!(
+        (paper.mesh.body_vertices, fine.mesh.body_vertices),
+        (115, 454)
+    );
     paper.mesh.body_vertices = 454;
     assert_eq!(paper, fine);
 }
