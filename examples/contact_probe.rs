@@ -19,7 +19,7 @@
 //! NODES is a comma-separated list of node numbers (from 0, as in steps.csv). Further
 //! arguments `KEY=VALUE` change the checkpoint's config before the state is evaluated (a TOML
 //! value at a dotted key, e.g. `mesh.body_vertices=454`: the same state with a finer body mesh);
-//! the network must stay the same.
+//! the network must stay the same. The run folder is only read.
 
 use std::io::Write;
 use std::path::PathBuf;
