@@ -25,16 +25,17 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use glam::DVec3;
 use swimnet::config::{Config, LoadedConfig};
+use swimnet::ode::dopri5::STABILITY_BOUNDARY;
 use swimnet::ode::Rhs;
 use swimnet::output::RunDir;
 use swimnet::sim::Simulation;
+use swimnet::sweep::grid::set_path;
 
 const USAGE: &str = "usage: contact_probe RUN_DIR radial NODES [STEP_UM] [KEY=VALUE ...] | \
                      RUN_DIR turn NODES [POINTS] [KEY=VALUE ...]";
 
-/// The config text with `key = value` set (a dotted key into nested tables).
+/// The config text with `KEY=VALUE` set (a dotted key, a TOML value).
 fn with_setting(text: &str, setting: &str) -> Result<String, String> {
     let bad = || format!("{setting:?}: expected KEY=VALUE with a dotted key and a TOML value");
     let (key, value) = setting.split_once('=').ok_or_else(bad)?;
@@ -43,19 +44,7 @@ fn with_setting(text: &str, setting: &str) -> Result<String, String> {
         .remove("v")
         .ok_or_else(bad)?;
     let mut root: toml::Table = toml::from_str(text).map_err(|e| e.to_string())?;
-    let parts: Vec<&str> = key.trim().split('.').collect();
-    let mut table = &mut root;
-    for part in &parts[..parts.len() - 1] {
-        table = table
-            .get_mut(*part)
-            .and_then(|t| t.as_table_mut())
-            .ok_or(format!("{setting:?}: the config has no table {part:?}"))?;
-    }
-    let last = parts[parts.len() - 1];
-    if !table.contains_key(last) {
-        return Err(format!("{setting:?}: the config has no key {key:?}"));
-    }
-    table.insert(last.to_string(), value);
+    set_path(&mut root, key.trim(), value)?;
     toml::to_string(&root).map_err(|e| e.to_string())
 }
 
@@ -120,8 +109,8 @@ fn probe() -> Result<(), String> {
         ));
     }
     let mut dy = vec![0.0; ck.y.len()];
-    let vec3 = |v: &[f64], o: usize| DVec3::new(v[o], v[o + 1], v[o + 2]);
-    let x = vec3(&ck.y, layout.centre_offset());
+    let state = layout.view(&ck.y);
+    let x = state.centre();
     let extra = args.get(3);
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     let io = |e: std::io::Error| format!("stdout: {e}");
@@ -137,19 +126,17 @@ fn probe() -> Result<(), String> {
             };
             writeln!(out, "t = {} s, R_S = {r_s} μm, δ = {delta:.5} μm", ck.t).map_err(io)?;
             for &k in &nodes {
-                let o = layout.node_offset(k);
-                let p = vec3(&ck.y, o) - x;
+                let p = state.node(k) - x;
                 let n = p / p.length();
                 let mut rate = [0.0; 3];
                 for (j, s) in [-step, 0.0, step].into_iter().enumerate() {
                     let mut y = ck.y.clone();
-                    for a in 0..3 {
-                        y[o + a] += s * n[a];
-                    }
+                    layout.view_mut(&mut y).set_node(k, x + p + s * n);
                     sim.dynamics
                         .eval(ck.t, &y, &mut dy)
                         .map_err(|e| e.to_string())?;
-                    rate[j] = (vec3(&dy, o) - vec3(&dy, layout.centre_offset())).dot(n);
+                    let u = layout.view(&dy);
+                    rate[j] = (u.node(k) - u.centre()).dot(n);
                 }
                 let lambda = -(rate[2] - rate[0]) / (2.0 * step);
                 writeln!(
@@ -161,7 +148,7 @@ fn probe() -> Result<(), String> {
                     rate[1],
                     -(rate[1] - rate[0]) / step,
                     -(rate[2] - rate[1]) / step,
-                    3.3 / lambda.abs()
+                    STABILITY_BOUNDARY / lambda.abs()
                 )
                 .map_err(io)?;
             }
@@ -175,7 +162,6 @@ fn probe() -> Result<(), String> {
                     .ok_or(format!("POINTS = {s:?}: expected a whole number ≥ 8"))?,
                 None => 1024,
             };
-            let phase = layout.phase_offset();
             write!(out, "phi_rad").map_err(io)?;
             for k in &nodes {
                 write!(out, ",u{k}_x,u{k}_y,u{k}_z").map_err(io)?;
@@ -184,16 +170,17 @@ fn probe() -> Result<(), String> {
             for i in 0..points {
                 let phi = std::f64::consts::TAU * i as f64 / points as f64;
                 let mut y = ck.y.clone();
-                y[phase] += phi;
+                layout.view_mut(&mut y).set_phase(state.phase() + phi);
                 sim.dynamics
                     .eval(ck.t, &y, &mut dy)
                     .map_err(|e| e.to_string())?;
                 write!(out, "{phi:.9e}").map_err(io)?;
+                let rates = layout.view(&dy);
                 for &k in &nodes {
-                    let u = vec3(&dy, layout.node_offset(k));
+                    let u = rates.node(k);
                     write!(out, ",{:.12e},{:.12e},{:.12e}", u.x, u.y, u.z).map_err(io)?;
                 }
-                let u = vec3(&dy, layout.centre_offset());
+                let u = rates.centre();
                 writeln!(out, ",{:.12e},{:.12e},{:.12e}", u.x, u.y, u.z).map_err(io)?;
             }
         }

@@ -80,7 +80,7 @@ const D: [f64; 7] = [
 const BETA: f64 = 0.04;
 const ALPHA: f64 = 0.2 - 0.75 * BETA;
 /// Where dopri5's stability region meets the negative real axis (h·λ ≈ −3.3).
-const STABILITY_BOUNDARY: f64 = 3.3;
+pub const STABILITY_BOUNDARY: f64 = 3.3;
 /// Consecutive halvings of a step for an inadmissible end state before it is taken anyway.
 pub const MAX_INADMISSIBLE_TRIES: u32 = 8;
 /// `auto` takes a W-method step where the stiff Jacobian's spectral radius times the step

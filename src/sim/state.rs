@@ -36,11 +36,6 @@ impl Layout {
         CENTRE
     }
 
-    /// The index of θ_F.
-    pub fn phase_offset(&self) -> usize {
-        PHASE
-    }
-
     /// The index of node k's first component.
     pub fn node_offset(&self, k: usize) -> usize {
         NODES + 3 * k

@@ -188,8 +188,9 @@ fn overlapping(a: &str, b: &str) -> bool {
     a == b || a.starts_with(&format!("{b}.")) || b.starts_with(&format!("{a}."))
 }
 
-/// Put `v` at the dotted `key` of a config table, making the tables on the way.
-fn set_path(root: &mut toml::Table, key: &str, v: Value) -> std::result::Result<(), String> {
+/// Put `v` at the dotted `key` of a config table, making the tables on the way (a key the
+/// config does not know is refused when the table is read as a config).
+pub fn set_path(root: &mut toml::Table, key: &str, v: Value) -> std::result::Result<(), String> {
     let parts: Vec<&str> = key.split('.').collect();
     let mut t = root;
     for (n, p) in parts.iter().enumerate() {
