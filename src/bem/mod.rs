@@ -9,7 +9,9 @@
 //! with f the traction the body exerts on the fluid.
 
 pub mod blocked;
+pub mod near_wall;
 pub mod rigid;
+pub mod sphere_reflection;
 pub mod swimmer;
 
 pub use crate::surface::{Scratch, Surface};

@@ -1,0 +1,210 @@
+//! The near-wall validation suite at several body resolutions, as Markdown tables
+//! (docs/results.md, "Near the body: the validation suite"; the tests in tests/near_wall.rs
+//! check the same quantities at the resolutions CI affords).
+//!
+//! ```text
+//! cargo run --release --example near_wall -- [VERTICES,...]      (default 115,230,454,700,1000)
+//! ```
+//!
+//! T1: the exact traction of a translating / rotating sphere through the single layer;
+//! T2: the traction the collocation solve finds; both at targets 0.001–0.1 μm above a vertex,
+//! an edge midpoint and a centroid, errors against the exact flows (relative to |U|, |Ω|a).
+//! T3: a network node (ε_N) pushed normally / tangentially at gaps 0.002–0.16 μm over the
+//! same sites: its self-mobility against the exact reflection, the sphere's force and torque,
+//! and the ripple of the normal mobility as the mesh turns under the node.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use glam::DVec3;
+use swimnet::backend::cpu::CpuEvaluator;
+use swimnet::bem::near_wall::{
+    pressed_node_exact, rotating_flow, translating_flow, turn, FixedSphere, Site,
+};
+use swimnet::bem::rigid::resistance_matrix;
+use swimnet::bem::sphere_reflection::SphereReflection;
+use swimnet::quadrature::QuadParams;
+
+const RS: f64 = 0.6204;
+const EPS_S: f64 = 4e-5;
+const EPS_N: f64 = 0.0796;
+const MU: f64 = 1.0;
+const HEIGHTS: [f64; 5] = [0.001, 0.003, 0.01, 0.03, 0.1];
+const GAPS: [f64; 7] = [0.002, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16];
+
+fn main() -> ExitCode {
+    let arg = std::env::args().nth(1);
+    let vertices: Vec<usize> = match arg.as_deref() {
+        None => vec![115, 230, 454, 700, 1000],
+        Some(s) => match s.split(',').map(|v| v.trim().parse()).collect() {
+            Ok(v) => v,
+            Err(_) => {
+                eprintln!("near_wall: {s:?}: expected vertex counts such as 115,454");
+                return ExitCode::FAILURE;
+            }
+        },
+    };
+    match report(&vertices) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("near_wall: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn report(vertices: &[usize]) -> swimnet::error::Result<()> {
+    let eval = CpuEvaluator::default();
+    let quad = QuadParams::default();
+    let refl = SphereReflection::new(RS, EPS_N, MU)?;
+    let near = DVec3::new(0.5, 0.75f64.sqrt(), 0.0);
+    let u = DVec3::new(0.3, -0.5, 0.8).normalize();
+    let om = DVec3::new(-0.6, 0.2, 0.75).normalize();
+    let mut t12 = String::new();
+    let mut t3 = String::new();
+    let mut ripple = String::new();
+    let mut forces = String::new();
+    for &v in vertices {
+        let t0 = Instant::now();
+        let s = FixedSphere::new(RS, v, EPS_S, MU, quad, &eval)?;
+        let setup = t0.elapsed().as_secs_f64();
+        let r = resistance_matrix(&s.surface, &eval, EPS_S, MU, DVec3::ZERO)?;
+        let drag = (0..3)
+            .map(|i| (r[i][i] / (6.0 * std::f64::consts::PI * MU * RS) - 1.0).abs())
+            .fold(0.0, f64::max);
+        let torque = (3..6)
+            .map(|i| (r[i][i] / (8.0 * std::f64::consts::PI * MU * RS.powi(3)) - 1.0).abs())
+            .fold(0.0, f64::max);
+        // T1/T2: exact and solved tractions.
+        let nodes = s.nodes().to_vec();
+        let exact_t: Vec<DVec3> = nodes.iter().map(|_| u * (1.5 * MU / RS)).collect();
+        let exact_r: Vec<DVec3> = nodes
+            .iter()
+            .map(|x| om.cross(x.normalize()) * (3.0 * MU))
+            .collect();
+        let solved_t = s.traction_for(&vec![u; nodes.len()])?;
+        let solved_r = s.traction_for(&nodes.iter().map(|x| om.cross(*x)).collect::<Vec<_>>())?;
+        let mut pts = Vec::new();
+        for site in Site::ALL {
+            let (n, _) = s.site(site, near);
+            for h in HEIGHTS {
+                pts.push(n * (RS + h));
+            }
+        }
+        let err = |density: &[DVec3], exact: &dyn Fn(DVec3) -> DVec3, scale: f64| -> Vec<f64> {
+            let got = s.velocity_at(&eval, density, &pts);
+            let mut worst = vec![0.0f64; HEIGHTS.len()];
+            for (k, (g, p)) in got.iter().zip(&pts).enumerate() {
+                let e = (*g - exact(*p)).length() / scale;
+                worst[k % HEIGHTS.len()] = worst[k % HEIGHTS.len()].max(e);
+            }
+            worst
+        };
+        let rows = [
+            (
+                "T1 translation",
+                err(&exact_t, &|x| translating_flow(x, u, RS), 1.0),
+            ),
+            (
+                "T1 rotation",
+                err(&exact_r, &|x| rotating_flow(x, om, RS), RS),
+            ),
+            (
+                "T2 translation",
+                err(&solved_t, &|x| translating_flow(x, u, RS), 1.0),
+            ),
+            (
+                "T2 rotation",
+                err(&solved_r, &|x| rotating_flow(x, om, RS), RS),
+            ),
+        ];
+        for (name, e) in rows {
+            t12 += &format!(
+                "| {v} | {name} | {} |\n",
+                e.iter()
+                    .map(|x| format!("{x:.1e}"))
+                    .collect::<Vec<_>>()
+                    .join(" | ")
+            );
+        }
+        t12 += &format!("| {v} | T2 drag, torque | {drag:.1e} | {torque:.1e} | | | |\n");
+        // T3: pressed nodes.
+        let mut worst_n = vec![0.0f64; GAPS.len()];
+        let mut worst_t = vec![0.0f64; GAPS.len()];
+        let mut worst_f = vec![0.0f64; GAPS.len()];
+        let mut worst_q = vec![0.0f64; GAPS.len()];
+        let mut refs = vec![(0.0, 0.0); GAPS.len()];
+        for site in Site::ALL {
+            let (n, t) = s.site(site, near);
+            for (k, &gap) in GAPS.iter().enumerate() {
+                let y = n * (RS + gap);
+                let (un, fn_, _) = s.pressed_node(&eval, y, n, EPS_N)?;
+                let (ut, _, tt) = s.pressed_node(&eval, y, t, EPS_N)?;
+                let (xn, xfn, _) = pressed_node_exact(&refl, y, n)?;
+                let (xt, _, xtt) = pressed_node_exact(&refl, y, t)?;
+                let (mn, mt) = (xn.dot(n), xt.dot(t));
+                refs[k] = (mn, mt);
+                worst_n[k] = worst_n[k].max((un.dot(n) / mn - 1.0).abs());
+                worst_t[k] = worst_t[k].max((ut.dot(t) / mt - 1.0).abs());
+                worst_f[k] = worst_f[k].max((fn_ - xfn).length() / xfn.length());
+                worst_q[k] = worst_q[k].max((tt - xtt).length() / xtt.length());
+            }
+        }
+        for (k, &gap) in GAPS.iter().enumerate() {
+            t3 += &format!(
+                "| {v} | {gap} | {:.4e} | {:.1e} | {:.4e} | {:.1e} |\n",
+                refs[k].0, worst_n[k], refs[k].1, worst_t[k]
+            );
+            forces += &format!(
+                "| {v} | {gap} | {:.1e} | {:.1e} |\n",
+                worst_f[k], worst_q[k]
+            );
+        }
+        // Ripple: the node at 60° from the axis, the mesh turned about the axis under it
+        // (equivalently the node turned the other way), 96 angles of a turn.
+        for gap in [0.005, 0.02] {
+            let y0 = near.normalize() * (RS + gap);
+            let mut m = Vec::new();
+            for k in 0..96 {
+                let rot = turn(DVec3::X, 2.0 * std::f64::consts::PI * k as f64 / 96.0);
+                let y = rot * y0;
+                let n = y.normalize();
+                m.push(s.pressed_node(&eval, y, n, EPS_N)?.0.dot(n));
+            }
+            let mean = m.iter().sum::<f64>() / m.len() as f64;
+            let (lo, hi) = m
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+            let exact = pressed_node_exact(&refl, y0, y0.normalize())?
+                .0
+                .dot(y0.normalize());
+            ripple += &format!(
+                "| {v} | {gap} | {:.2} % | {:+.1} % |\n",
+                100.0 * (hi - lo) / mean,
+                100.0 * (mean / exact - 1.0)
+            );
+        }
+        eprintln!(
+            "{v} vertices ({} nodes): set-up {setup:.1} s, all {:.1} s",
+            nodes.len(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    println!("### T1 and T2: velocity errors at a height h above the surface (worst of the three sites)\n");
+    println!("| vertices | case | h = 0.001 | 0.003 | 0.01 | 0.03 | 0.1 μm |");
+    println!("|---|---|---|---|---|---|---|");
+    print!("{t12}");
+    println!("\n### T3: a pressed node's self-mobility, the mesh against the exact reflection\n");
+    println!("| vertices | gap μm | M_n exact (μm/s/fN) | error | M_t exact | error |");
+    println!("|---|---|---|---|---|---|");
+    print!("{t3}");
+    println!("\n### T3: the sphere's force (normal push) and torque (tangential push)\n");
+    println!("| vertices | gap μm | force error | torque error |");
+    println!("|---|---|---|---|");
+    print!("{forces}");
+    println!("\n### T3: ripple of M_n as the mesh turns under the node (96 angles)\n");
+    println!("| vertices | gap μm | peak to peak / mean | mean against exact |");
+    println!("|---|---|---|---|");
+    print!("{ripple}");
+    Ok(())
+}
