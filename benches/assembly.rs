@@ -1,5 +1,6 @@
 //! Assembly, factorization and inversion of the default swimmer block (SPEC §7: done once per
-//! run), and one solve with the LU factors, the dense inverse and the blocked inverse.
+//! run), and one solve with the LU factors, the dense inverse and the blocked inverse; the
+//! exact sphere's reflection of one Stokeslet.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use faer::prelude::*;
@@ -42,5 +43,34 @@ fn swimmer_block(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, swimmer_block);
+/// The exact sphere's reflection of one regularized Stokeslet (`bem::sphere_reflection`): the
+/// projections for a node pressed on the body (0.005 μm) and one a lattice spacing away, and
+/// one evaluation of each series at a target near the body and at one far from it — the
+/// figures a `body_flow = "sphere"` right-hand side is made of.
+fn sphere_reflection(c: &mut Criterion) {
+    use glam::DVec3;
+    use swimnet::bem::sphere_reflection::SphereReflection;
+    let a = 0.6204;
+    let s = SphereReflection::new(a, 0.0796, 1.0).expect("valid parameters");
+    let dir = DVec3::new(0.3, -0.5, 0.8).normalize();
+    let f = DVec3::new(1.0, 2.0, -0.7);
+    let mut g = c.benchmark_group("exact sphere reflection");
+    for gap in [0.005, 1.24] {
+        let y = dir * (a + gap);
+        let r = s.reflect(y, f).expect("a reflection");
+        let label = format!("gap {gap} μm (degree {})", r.degree());
+        g.bench_function(format!("reflect, {label}"), |b| b.iter(|| s.reflect(y, f)));
+        let near = DVec3::new(a + 0.05, 0.1, 0.0);
+        let far = DVec3::new(2.5, 1.2, -0.4);
+        g.bench_function(format!("velocity near the body, {label}"), |b| {
+            b.iter(|| r.velocity(near))
+        });
+        g.bench_function(format!("velocity 2.8 μm away, {label}"), |b| {
+            b.iter(|| r.velocity(far))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, swimmer_block, sphere_reflection);
 criterion_main!(benches);

@@ -30,7 +30,7 @@ const EPS_S: f64 = 4e-5;
 const EPS_N: f64 = 0.0796;
 const MU: f64 = 1.0;
 const HEIGHTS: [f64; 5] = [0.001, 0.003, 0.01, 0.03, 0.1];
-const GAPS: [f64; 7] = [0.002, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16];
+const GAPS: [f64; 9] = [0.002, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32, 0.64];
 
 fn main() -> ExitCode {
     let arg = std::env::args().nth(1);

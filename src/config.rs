@@ -229,7 +229,8 @@ pub struct NetworkConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct ContactConfig {
     /// A step that ends with a node deeper than this (and deeper than it started) is rejected
-    /// and retried with half the step, as a step that fails its error test.
+    /// and retried with half the step, as a step that fails its error test (at most
+    /// `stop_depth`; inf: never).
     pub retry_depth: f64,
     /// A node deeper than this at the end of an accepted step stops the run with a diagnosis.
     pub stop_depth: f64,
@@ -560,18 +561,30 @@ impl Config {
             n.dissolution_distance,
             "fraction of R_S",
         )?;
-        positive(
-            f,
-            "network.contact.retry_depth",
-            n.contact.retry_depth,
-            "depth in units of the repulsion decay length δ",
-        )?;
+        // inf: no step is ever retried for its depth.
+        if n.contact.retry_depth != f64::INFINITY {
+            positive(
+                f,
+                "network.contact.retry_depth",
+                n.contact.retry_depth,
+                "depth in units of the repulsion decay length δ (or inf: no retries)",
+            )?;
+        }
         positive(
             f,
             "network.contact.stop_depth",
             n.contact.stop_depth,
             "depth in units of the repulsion decay length δ",
         )?;
+        if n.contact.retry_depth.is_finite() && n.contact.retry_depth > n.contact.stop_depth {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "network.contact.retry_depth = {} is deeper than network.contact.stop_depth = {}: expected retry_depth ≤ stop_depth (a step is retried before the run would stop), or retry_depth = inf for no retries",
+                    n.contact.retry_depth, n.contact.stop_depth
+                ),
+            });
+        }
         Ok(())
     }
 
@@ -619,6 +632,15 @@ impl Config {
             "fraction",
         )?;
         positive(f, "run.ode.rtol", r.ode.rtol, "relative tolerance")?;
+        if r.ode.rtol >= 1.0 {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "run.ode.rtol = {}: expected a relative tolerance below 1 (1e-6 … 1e-9 are the useful ones)",
+                    r.ode.rtol
+                ),
+            });
+        }
         positive(f, "run.ode.atol", r.ode.atol, "absolute tolerance")?;
         non_negative(f, "run.ode.h_max", r.ode.h_max, "time step in s")?;
         positive(f, "run.ode.h_min", r.ode.h_min, "time step in s")?;

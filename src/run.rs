@@ -482,6 +482,7 @@ fn write_summary(
         links_destroyed: sim.dynamics.network.destroyed_count(),
         broke_free: m.break_free_time.is_some(),
         break_free_time_s: m.break_free_time,
+        left_network_s: m.left_network_time,
         steps_accepted: st.accepted,
         steps_rejected: st.rejected,
         steps_rejected_contact: st.rejected_inadmissible,

@@ -614,12 +614,13 @@ fn huge_coordinates_are_blamed_on_the_coordinates() {
     let out = swimnet(&["network", &cfg]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
+    // The node, its line and its coordinate are named, not the link's distance.
     assert!(
-        err.contains("links.csv, line 2") && err.contains("nodes.csv"),
+        err.contains("nodes.csv, line 2") && err.contains("node 1") && err.contains("1e300"),
         "{err}"
     );
     assert!(
-        err.contains("coordinates") && !err.contains("rest_length0"),
+        err.contains("column `x`") && !err.contains("inf") && !err.contains("rest_length0"),
         "{err}"
     );
 }
@@ -688,5 +689,37 @@ fn a_zero_start_direction_and_non_positive_contact_depths_are_named() {
     fails_with(
         &["network", &cfg],
         &["cap.toml", "run.ode.stability_safety"],
+    );
+}
+
+#[test]
+fn a_retry_depth_past_the_stop_depth_and_an_rtol_of_one_are_refused() {
+    let d = common::tempdir();
+    let cfg = write(
+        d.path(),
+        "depths.toml",
+        "[network.contact]\nretry_depth = 12.0\nstop_depth = 10.0\n",
+    );
+    fails_with(
+        &["network", &cfg],
+        &["depths.toml", "network.contact.retry_depth", "stop_depth"],
+    );
+    // inf turns the retries off and is accepted.
+    let cfg = write(d.path(), "off.toml", "[network.contact]\nretry_depth = inf\n");
+    succeeds(&["network", &cfg]);
+    let cfg = write(d.path(), "rtol.toml", "[run.ode]\nrtol = 1.0\n");
+    fails_with(
+        &["network", &cfg],
+        &["rtol.toml", "run.ode.rtol", "below 1"],
+    );
+}
+
+#[test]
+fn resuming_a_folder_that_does_not_exist_says_so() {
+    let d = common::tempdir();
+    let missing = d.path().join("no-such-run");
+    fails_with(
+        &["resume", missing.to_str().unwrap()],
+        &["no-such-run", "does not exist"],
     );
 }

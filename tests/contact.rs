@@ -116,12 +116,13 @@ fn a_swimmer_aimed_at_a_node_runs_through_contact_within_the_limits() {
 
 #[test]
 fn a_node_past_the_stop_depth_ends_the_run_and_keeps_its_outputs() {
-    // The same contact with limits that it exceeds: retries off (a retry depth far beyond any
-    // contact) and a stop depth of a thousandth of δ (the contact reaches ~0.004 δ).
+    // The same contact with limits that it exceeds: retries off (retry_depth = inf; a finite
+    // one past the stop depth is refused) and a stop depth of a thousandth of δ (the contact
+    // reaches ~0.004 δ).
     let d = common::tempdir();
     let text = aimed_config("").replace(
         "gap = 0.01\n",
-        "gap = 0.01\n\n[network.contact]\nretry_depth = 1000.0\nstop_depth = 0.001\n",
+        "gap = 0.01\n\n[network.contact]\nretry_depth = inf\nstop_depth = 0.001\n",
     );
     let (out, dir) = run_case(d.path(), &text);
     let err = String::from_utf8_lossy(&out.stderr);

@@ -174,6 +174,14 @@ fn a_run_is_plotted_from_its_files() {
     }
     let r = swimnet(&["plot", dir.to_str().unwrap(), "--times=-1,0.01"]);
     assert!(String::from_utf8_lossy(&r.stderr).contains("--times"));
+    // A time after the run's last snapshot is refused, not drawn as the last one.
+    let r = swimnet(&["plot", dir.to_str().unwrap(), "--times", "99"]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--times") && err.contains("99") && err.contains("outside the run"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -240,6 +248,17 @@ fn runs_are_compared_and_a_sweep_is_plotted_from_its_summaries() {
         .series("η = 1 mPa·s")
         .unwrap();
     assert_eq!(s.y, vec![0.0, 0.0], "no links go without dissolution");
+    // The time to leave the network: these short cases never do (a gap in every curve).
+    let left = w
+        .figures
+        .iter()
+        .find(|f| f.name == "sweep_left_network")
+        .unwrap();
+    assert!(left
+        .panels
+        .iter()
+        .flat_map(|p| &p.series)
+        .all(|s| s.y.iter().all(|y| y.is_nan())));
     for f in &w.figures {
         check_files(f, &out);
     }
@@ -257,7 +276,10 @@ fn runs_are_compared_and_a_sweep_is_plotted_from_its_summaries() {
         for (pa, pb) in a.panels.iter().zip(&b.panels) {
             assert_eq!(pa.title, pb.title);
             for (sa, sb) in pa.series.iter().zip(&pb.series) {
-                assert_eq!((&sa.label, &sa.x, &sa.y), (&sb.label, &sb.x, &sb.y));
+                // (NaN marks a case without the quantity: compared by its bits.)
+                let bits = |y: &[f64]| y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!((&sa.label, &sa.x), (&sb.label, &sb.x));
+                assert_eq!(bits(&sa.y), bits(&sb.y), "{}", sa.label);
             }
         }
         check_files(b, &out2);

@@ -181,6 +181,10 @@ fn corrupt_or_truncated_checkpoints_are_refused() {
     let out = swimnet(&["resume", a.to_str().unwrap(), "-q"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("not a usable checkpoint"));
     let out = swimnet(&["resume", d.path().join("nothing").to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does not exist"));
+    // A run folder without a checkpoint says so.
+    fs::remove_file(a.join("checkpoint.bin")).unwrap();
+    let out = swimnet(&["resume", a.to_str().unwrap(), "-q"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("no checkpoint.bin"));
 }
 

@@ -153,6 +153,10 @@ impl Table<'_> {
     }
 }
 
+/// The largest coordinate a node may have, μm (1 m: beyond it distances lose their meaning
+/// long before they overflow).
+pub const MAX_COORDINATE: f64 = 1e6;
+
 /// Parse the two CSV texts; `nodes_name` and `links_name` are used in messages.
 pub fn parse(
     nodes_text: &str,
@@ -185,6 +189,15 @@ pub fn parse(
                     file: nodes_name.into(),
                     line: *line,
                     message: format!("column `{c}`: expected a finite coordinate, found {v}"),
+                });
+            }
+            if v.abs() > MAX_COORDINATE {
+                return Err(Error::Network {
+                    file: nodes_name.into(),
+                    line: *line,
+                    message: format!(
+                        "node {id}, column `{c}`: {v:e} μm: expected a coordinate within ±{MAX_COORDINATE:e} μm (1 m)"
+                    ),
                 });
             }
             p[k] = v;

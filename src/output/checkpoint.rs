@@ -12,7 +12,7 @@ use crate::ode::Dopri5State;
 use crate::sim::metrics::MetricsState;
 
 const MAGIC: &[u8; 12] = b"SWIMNET-CKPT";
-const VERSION: u32 = 4;
+const VERSION: u32 = 5;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Checkpoint {

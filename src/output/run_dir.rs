@@ -293,6 +293,12 @@ impl RunDir {
     /// The latest checkpoint; an error saying so when the run has none.
     pub fn checkpoint(&self) -> Result<Checkpoint> {
         let path = self.checkpoint_path();
+        if !self.path.exists() {
+            return Err(Error::invalid(
+                "run directory",
+                format!("{} does not exist", self.path.display()),
+            ));
+        }
         if !path.exists() {
             return Err(Error::invalid(
                 "run directory",

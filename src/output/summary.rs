@@ -50,6 +50,10 @@ pub struct Summary {
     pub links_destroyed: usize,
     pub broke_free: bool,
     pub break_free_time_s: Option<f64>,
+    /// The first output time with the whole swimmer outside the initial network box (null:
+    /// not yet, or never inside; absent from summaries of older versions).
+    #[serde(default)]
+    pub left_network_s: Option<f64>,
     pub steps_accepted: u64,
     pub steps_rejected: u64,
     pub steps_rejected_contact: u64,
@@ -157,6 +161,7 @@ mod tests {
             links_destroyed: 3,
             broke_free: false,
             break_free_time_s: None,
+            left_network_s: Some(1.25),
             steps_accepted: 10,
             steps_rejected: 2,
             steps_rejected_contact: 1,
@@ -190,6 +195,6 @@ mod tests {
         let mut sorted = keys.clone();
         sorted.sort();
         assert_eq!(keys, sorted);
-        assert_eq!(keys.len(), 34);
+        assert_eq!(keys.len(), 35);
     }
 }

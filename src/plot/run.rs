@@ -138,11 +138,29 @@ pub struct Views {
     pub stretch_range: (f64, f64),
 }
 
-/// The snapshots nearest to `times` (each once), or four spread over the run.
-pub fn pick_snapshots(snaps: &Snapshots, times: Option<&[f64]>) -> Vec<(f64, String)> {
+/// The snapshots nearest to `times` (each once), or four spread over the run. A time outside
+/// the snapshots' span (beyond half a snapshot interval) is refused, naming the span.
+pub fn pick_snapshots(snaps: &Snapshots, times: Option<&[f64]>) -> Result<Vec<(f64, String)>> {
     let list = &snaps.list;
     if list.is_empty() {
-        return Vec::new();
+        return Ok(Vec::new());
+    }
+    if let Some(ts) = times {
+        let (first, last) = (list[0].0, list[list.len() - 1].0);
+        let slack = if list.len() > 1 {
+            0.5 * (last - first) / (list.len() - 1) as f64
+        } else {
+            0.0
+        } + 1e-9 * last.abs().max(1.0);
+        if let Some(t) = ts.iter().find(|&&t| t < first - slack || t > last + slack) {
+            return Err(Error::invalid(
+                "--times",
+                format!(
+                    "{t} s is outside the run's snapshots (t = {first} … {last} s, {} of them)",
+                    list.len()
+                ),
+            ));
+        }
     }
     let mut picked: Vec<usize> = match times {
         Some(ts) => ts
@@ -167,7 +185,7 @@ pub fn pick_snapshots(snaps: &Snapshots, times: Option<&[f64]>) -> Vec<(f64, Str
         }
     };
     picked.dedup();
-    picked.into_iter().map(|i| list[i].clone()).collect()
+    Ok(picked.into_iter().map(|i| list[i].clone()).collect())
 }
 
 /// A stretch as a colour: blue compressed, grey at rest length, red stretched (saturating at
@@ -451,7 +469,7 @@ pub fn plot_run(dir: &Path, out: &Path, opts: &RunPlotOptions) -> Result<Written
         w.figure(out, fig)?;
     }
     let snaps = run.snapshots()?;
-    let picked = pick_snapshots(&snaps, opts.times.as_deref());
+    let picked = pick_snapshots(&snaps, opts.times.as_deref())?;
     let (views, files) = views(&run, &picked, out, &title)?;
     w.views = views;
     w.files.extend(files);

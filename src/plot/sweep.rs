@@ -1,6 +1,7 @@
 //! The figures of a sweep, from its collected table (`swimnet collect`, computed afresh):
 //! `sweep_speed` (minimum, mean, maximum normalized speed and mean PE against the swept
-//! stiffness, log axis) and `sweep_links` (links destroyed), one curve per value of a second
+//! stiffness, log axis), `sweep_links` (links destroyed) and `sweep_left_network` (the time
+//! the whole swimmer left the network box), one curve per value of a second
 //! key (η), panels side by side for a third (dissolution off/on). Only completed cases are
 //! drawn; the titles say how many. A collected `summary.csv` alone can be plotted too
 //! ([`plot_table`]).
@@ -295,6 +296,21 @@ pub fn sweep_figures(keys: &[String], table: &Table) -> Result<Vec<Figure>> {
             rows: 1,
             cols,
             panels: quantity("links_destroyed", "links destroyed", "links destroyed"),
+            size: (620 * cols as u32 + 40, 500),
+        },
+        Figure {
+            name: "sweep_left_network".into(),
+            title: format!(
+                "time to leave the network against {} ({count}; a gap: still inside at the end)",
+                symbol(&r.x)
+            ),
+            rows: 1,
+            cols,
+            panels: quantity(
+                "left_network_s",
+                "t (s)",
+                "whole swimmer out of the network box",
+            ),
             size: (620 * cols as u32 + 40, 500),
         },
     ])

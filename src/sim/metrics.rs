@@ -70,6 +70,10 @@ pub struct MetricsState {
     pub history: VecDeque<(f64, [f64; 3], f64)>,
     pub entered: bool,
     pub break_free_time: Option<f64>,
+    /// The first output time at which the whole swimmer (body and flagellum) was outside the
+    /// initial network box, after having been inside it (the paper's transition to
+    /// network-free swimming).
+    pub left_network_time: Option<f64>,
     pub last_layer_time: Option<f64>,
     pub min_speed_norm: f64,
     pub max_speed_norm: f64,
@@ -182,6 +186,9 @@ impl MetricsState {
             self.entered = true;
         }
         let exited = self.entered && !body_in && !flagellum_in;
+        if exited && self.left_network_time.is_none() {
+            self.left_network_time = Some(inp.t);
+        }
         let location = if exited {
             Location::Exited
         } else if body_in && flagellum_in {
@@ -250,5 +257,68 @@ impl MetricsState {
 
     pub fn mean_pe(&self) -> Option<f64> {
         (self.integral_time > 0.0).then(|| self.pe_integral / self.integral_time)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A swimmer 2 μm long (body box 1 μm, flagellum box behind it) moving along +x through
+    /// a network box from x = 0 to 3 at 10 μm/s: it enters at t = 0.1 (body) and is whole
+    /// outside once the flagellum's back passes x = 3 at t = 0.7. Rows every 0.04 s: the
+    /// first row outside is t = 0.72.
+    #[test]
+    fn the_time_the_whole_swimmer_left_the_box_is_the_first_row_outside() {
+        let reference = NewtonianRef {
+            key: "k".into(),
+            speed_um_s: 10.0,
+            motor_hz: 100.0,
+            body_hz: 30.0,
+            body_period_s: 0.033,
+            efficiency: 0.01,
+        };
+        let setup = MetricsSetup {
+            reference: &reference,
+            network_box: Some((DVec3::new(0.0, -1.0, -1.0), DVec3::new(3.0, 1.0, 1.0))),
+            viscosity: 1.0,
+            body_radius: 0.5,
+            motor_torque: 1000.0,
+            break_free_tolerance: 0.05,
+        };
+        let sol = crate::solve::CoupledSolution::default();
+        let mut m = MetricsState::new();
+        let mut first_out = None;
+        for k in 0..=25 {
+            let t = 0.04 * k as f64;
+            let front = -1.0 + 10.0 * t;
+            let inp = RowInput {
+                t,
+                x: DVec3::new(front - 0.5, 0.0, 0.0),
+                q: glam::DQuat::IDENTITY,
+                theta_f: 0.0,
+                sol: &sol,
+                pe: 0.0,
+                max_stretch: 1.0,
+                penetration: 0.0,
+                penetration_node: None,
+                links_destroyed: 0,
+                body_box: (
+                    DVec3::new(front - 1.0, -0.5, -0.5),
+                    DVec3::new(front, 0.5, 0.5),
+                ),
+                flagellum_box: (
+                    DVec3::new(front - 3.0, -0.3, -0.3),
+                    DVec3::new(front - 1.0, 0.3, 0.3),
+                ),
+            };
+            let row = m.row(&setup, &inp);
+            if row.exited && first_out.is_none() {
+                first_out = Some(t);
+            }
+            assert_eq!(m.left_network_time, first_out, "t = {t}");
+        }
+        let t = m.left_network_time.expect("the swimmer left");
+        assert!((t - 0.72).abs() < 1e-12, "{t}");
     }
 }

@@ -57,17 +57,27 @@ pub fn evaluator(
     }
 }
 
-/// A key that identifies what the Newtonian reference depends on.
+/// A key that identifies what the Newtonian reference depends on: the fluid, swimmer, mesh
+/// and quadrature settings (their `Debug` forms, which every value has, exact to the last
+/// bit) and the contents of any mesh file the config names (a file edited in place changes
+/// the key; one that cannot be read keys by its path, and the mesh's own reader reports it).
 pub fn geometry_key(cfg: &LoadedConfig) -> String {
     let c = &cfg.config;
-    let text = format!(
-        "{}|{}|{}|{}",
-        toml::to_string(&c.fluid).unwrap_or_default(),
-        toml::to_string(&c.swimmer).unwrap_or_default(),
-        toml::to_string(&c.mesh).unwrap_or_default(),
-        toml::to_string(&c.quadrature).unwrap_or_default()
+    let mut text = format!(
+        "{:?}|{:?}|{:?}|{:?}",
+        c.fluid, c.swimmer, c.mesh, c.quadrature
     );
-    format!("{:016x}", crate::output::fnv1a(text.as_bytes()))
+    for file in [&c.mesh.body_file, &c.mesh.flagellum_file]
+        .into_iter()
+        .flatten()
+    {
+        let path = cfg.resolve(file);
+        match std::fs::read(&path) {
+            Ok(bytes) => text += &format!("|{:016x}", crate::files::fnv1a(&bytes)),
+            Err(_) => text += &format!("|unreadable {}", path.display()),
+        }
+    }
+    format!("{:016x}", crate::files::fnv1a(text.as_bytes()))
 }
 
 /// The network at the swimmer's start (SPEC §4): no node inside the body, nor inside the
@@ -481,5 +491,34 @@ impl Simulation {
             break_free_tolerance: self.cfg.config.run.break_free_tolerance,
         };
         self.metrics.row(&setup, &inp)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_geometry_key_follows_a_mesh_file_s_contents_and_the_settings() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("body.msh"), "first").unwrap();
+        let mut cfg = LoadedConfig::builtin();
+        let builtin = geometry_key(&cfg);
+        assert_eq!(builtin.len(), 16);
+        cfg.dir = d.path().to_path_buf();
+        cfg.config.mesh.body_file = Some("body.msh".into());
+        let first = geometry_key(&cfg);
+        assert_ne!(first, builtin);
+        std::fs::write(d.path().join("body.msh"), "second").unwrap();
+        let second = geometry_key(&cfg);
+        assert_ne!(second, first, "the same path with other contents");
+        assert_eq!(second, geometry_key(&cfg));
+        let mut other = LoadedConfig::builtin();
+        other.config.quadrature.tolerance *= 1.0 + 1e-15;
+        assert_ne!(
+            geometry_key(&other),
+            builtin,
+            "the last bit of a setting counts"
+        );
     }
 }
