@@ -238,6 +238,10 @@ pub struct ContactConfig {
     /// stiff Jacobian (a finite difference of the right-hand side each, per stiff step), the
     /// stiffest first; 0 leaves the contact to dopri5's stability cap.
     pub stiff_columns: usize,
+    /// How the body answers the network's forces: "mesh" (its BEM traction alone, the
+    /// paper's numerics; converges only with a body mesh finer than the nodes' blobs) or
+    /// "sphere" (the exact sphere's response to the nodes near it; docs/model.md).
+    pub body_flow: crate::solve::BodyFlow,
 }
 
 impl Default for ContactConfig {
@@ -246,6 +250,7 @@ impl Default for ContactConfig {
             retry_depth: 1.0,
             stop_depth: 10.0,
             stiff_columns: 16,
+            body_flow: crate::solve::BodyFlow::Mesh,
         }
     }
 }

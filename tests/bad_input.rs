@@ -705,7 +705,11 @@ fn a_retry_depth_past_the_stop_depth_and_an_rtol_of_one_are_refused() {
         &["depths.toml", "network.contact.retry_depth", "stop_depth"],
     );
     // inf turns the retries off and is accepted.
-    let cfg = write(d.path(), "off.toml", "[network.contact]\nretry_depth = inf\n");
+    let cfg = write(
+        d.path(),
+        "off.toml",
+        "[network.contact]\nretry_depth = inf\n",
+    );
     succeeds(&["network", &cfg]);
     let cfg = write(d.path(), "rtol.toml", "[run.ode]\nrtol = 1.0\n");
     fails_with(

@@ -533,3 +533,85 @@ fn the_printed_reading_of_equation_13_leaves_free_nodes_without_the_anchors_flow
     assert!(scale > 1e-3, "the anchors' flow must be felt: {scale}");
     assert!(worst <= 1e-10 * scale, "{worst} of {scale}");
 }
+
+/// `network.contact.body_flow = "sphere"`: the system of `body_vertices` with the exact
+/// sphere's images of the nodes near the body.
+fn sphere_system(body_vertices: usize, net: &Network, sphere: bool) -> CoupledSystem {
+    let mut cfg = coarse_config();
+    cfg.config.mesh.body_vertices = body_vertices;
+    let mut sys = system(swimnet::setup::swimmer::model(&cfg).unwrap(), net);
+    if sphere {
+        sys.sphere_images = Some(swimnet::solve::SphereImages::new(RS, 0.0796, 1.0).unwrap());
+    }
+    sys
+}
+
+#[test]
+fn with_the_sphere_s_images_the_fast_solve_equals_brute_force() {
+    // The pressed node (0.004 μm from the body) and its neighbours get images; the dense
+    // path assembles the same model independently of the fast path's frames and sweeps.
+    let c = mid_traverse(25.0);
+    let mut sys = sphere_system(42, &c.net, true);
+    let f = fast(&mut sys, &c);
+    let (d, residual) = sys
+        .solve_dense(&CpuEvaluator::default(), &instant(&c))
+        .unwrap();
+    assert_agree(&f, &d, 1e-9);
+    assert!(residual <= 1e-9 * d.velocity.length());
+    // And it is another model than the mesh's at this resolution (the pressed node moves
+    // differently), not a no-op.
+    let mut mesh = sphere_system(42, &c.net, false);
+    let m = fast(&mut mesh, &c);
+    assert!(max_diff(&m.node_velocity, &f.node_velocity) > 1e-3 * max_norm(&f.node_velocity));
+}
+
+/// The pressed node's radial velocity relative to the body, n·(u_k − U), and its tangential
+/// speed, by the fast solve.
+fn pressed_node_motion(sys: &mut CoupledSystem, c: &Case) -> (f64, f64) {
+    let s = fast(sys, c);
+    let k = (0..c.pos.len())
+        .min_by(|&a, &b| {
+            (c.pos[a] - c.centre)
+                .length()
+                .total_cmp(&(c.pos[b] - c.centre).length())
+        })
+        .unwrap();
+    let n = (c.pos[k] - c.centre).normalize();
+    let rel = s.node_velocity[k] - s.velocity - s.body_rate.cross(c.pos[k] - c.centre);
+    (rel.dot(n), (rel - n * rel.dot(n)).length())
+}
+
+#[test]
+fn with_the_sphere_s_images_a_pressed_node_does_not_depend_on_the_body_mesh() {
+    // A node 0.004 μm from the body, pushed in by its links. Measured (radial, tangential
+    // speed relative to the body, μm/s): with the images 0.2310, 2.031 at 115 body vertices,
+    // 0.2306, 2.026 at 230, 0.2308, 2.023 at 454; with the mesh alone 8.47, 4.19 and 0.42
+    // (radial) — the mesh cannot carry the node's flow. The paper's body (115 vertices) with
+    // the images must agree with 454 within 1 %; the mesh alone moves by a factor between 115
+    // and 230.
+    let c = mid_traverse(25.0);
+    let mut motion =
+        |v: usize, sphere: bool| pressed_node_motion(&mut sphere_system(v, &c.net, sphere), &c);
+    let (s115, s454) = (motion(115, true), motion(454, true));
+    let (m115, m230) = (motion(115, false), motion(230, false));
+    eprintln!("sphere 115 {s115:?} 454 {s454:?}; mesh 115 {m115:?} 230 {m230:?}");
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    assert!(
+        rel(s115.0, s454.0) < 0.01,
+        "radial {} vs {}",
+        s115.0,
+        s454.0
+    );
+    assert!(
+        rel(s115.1, s454.1) < 0.01,
+        "tangential {} vs {}",
+        s115.1,
+        s454.1
+    );
+    assert!(
+        rel(m115.0, m230.0) > 0.3,
+        "the mesh alone: {} vs {}",
+        m115.0,
+        m230.0
+    );
+}

@@ -111,6 +111,10 @@ pub struct Reflected {
     /// A₀ of the normal data: the data's net flux / (4πa²), zero for a divergence-free blob
     /// (kept as a check of the projection).
     pub flux_coefficient: f64,
+    /// ln ϱ (the coefficients fall like ϱ^{−n}) and ln(1/tolerance): a target at a/r = q (or
+    /// r/a = q inside) needs the degrees up to ln(1/tol)/(ln ϱ − ln q) only.
+    log_rho: f64,
+    log_tolerance: f64,
 }
 
 /// Legendre P_n(x) and P_n'(x) for n = 0..=n_max into `p`, `dp`.
@@ -165,19 +169,26 @@ impl SphereReflection {
         })
     }
 
+    /// ln ϱ of a source at distance d from the centre (infinite at the centre).
+    fn log_rho(&self, d: f64) -> f64 {
+        let a = self.radius;
+        let eps = self.epsilon;
+        if d <= 1e-9 * a {
+            f64::INFINITY
+        } else {
+            // ln ϱ = acosh x* with x* − 1 = ((d − a)² + ε²)/(2ad), without cancellation.
+            let u = ((d - a) * (d - a) + eps * eps) / (2.0 * a * d);
+            (u + (u * (2.0 + u)).sqrt()).ln_1p()
+        }
+    }
+
     /// The highest degree the series of a source at distance d from the centre needs, and
     /// the Gauss–Legendre points of its projections.
     pub fn degree_for(&self, d: f64) -> Result<(usize, usize)> {
         let a = self.radius;
         let eps = self.epsilon;
         let log_tol = -self.tolerance.ln();
-        // ln ϱ = acosh x* with x* − 1 = ((d − a)² + ε²)/(2ad), written without cancellation.
-        let per = if d <= 1e-9 * a {
-            f64::INFINITY
-        } else {
-            let u = ((d - a) * (d - a) + eps * eps) / (2.0 * a * d);
-            (u + (u * (2.0 + u)).sqrt()).ln_1p()
-        };
+        let per = self.log_rho(d);
         let needed = if per.is_finite() { log_tol / per } else { 0.0 };
         if needed > MAX_DEGREE as f64 {
             return Err(Error::invalid(
@@ -282,6 +293,8 @@ impl SphereReflection {
             normal_series,
             tangential_series,
             flux_coefficient: 0.5 * sums_n[0][0] * normal,
+            log_rho: self.log_rho(d),
+            log_tolerance: -self.tolerance.ln(),
         })
     }
 }
@@ -316,12 +329,18 @@ impl Reflected {
         let r_hat = DVec3::new(sin_t * cp, sin_t * sp, cos_t);
         let t_hat = DVec3::new(cos_t * cp, cos_t * sp, -sin_t);
         let p_hat = DVec3::new(-sp, cp, 0.0);
-        let n_max = self.degree();
+        let outside = r >= a;
+        let q = if outside { a / r } else { r / a };
+        // The degrees this target needs: the terms fall like (q/ϱ)^n.
+        let n_max = if q < 1.0 && self.log_rho.is_finite() {
+            let needed = self.log_tolerance / (self.log_rho - q.max(f64::MIN_POSITIVE).ln());
+            (needed.ceil() as usize + 4).min(self.degree())
+        } else {
+            self.degree()
+        };
         let mut p = Vec::with_capacity(n_max + 1);
         let mut dp = Vec::with_capacity(n_max + 1);
         legendre(cos_t, n_max, &mut p, &mut dp);
-        let outside = r >= a;
-        let q = if outside { a / r } else { r / a };
         // q^n, kept as the series runs (q ≤ 1 on both sides).
         let mut qn = 1.0;
         let (mut ur_n, mut ut_n) = (0.0, 0.0);

@@ -170,6 +170,20 @@ impl SwimmerModel {
         repulsion: DVec3,
         motor_torque: f64,
     ) -> Vec<f64> {
+        self.rhs_with_load(background, repulsion, DVec3::ZERO, motor_torque)
+    }
+
+    /// As [`SwimmerModel::rhs`] with a body load besides the nodal tractions: `force` (the
+    /// repulsion and any other force the body exerts on the fluid beyond its tractions) and
+    /// `torque` about X (the exact sphere's images, `network.contact.body_flow = "sphere"`).
+    pub fn rhs_with_load(
+        &self,
+        background: Option<&[DVec3]>,
+        force: DVec3,
+        torque: DVec3,
+        motor_torque: f64,
+    ) -> Vec<f64> {
+        let repulsion = force;
         let nn = self.nodes().len();
         let mut b = vec![0.0; self.dim()];
         if let Some(bg) = background {
@@ -181,6 +195,7 @@ impl SwimmerModel {
         }
         for k in 0..3 {
             b[3 * nn + k] = -repulsion[k];
+            b[3 * nn + 3 + k] = -torque[k];
         }
         b[3 * nn + 6] = MOTOR_SIGN * motor_torque;
         b

@@ -185,12 +185,32 @@ impl Simulation {
             c.run.coupling,
         )?;
         system.anchor_flow = c.network.anchor_flow;
-        // The network's forces made on the device: its tables kept there for the run.
+        let sphere = c.network.contact.body_flow == crate::solve::BodyFlow::Sphere;
+        if sphere {
+            system.sphere_images = Some(crate::solve::SphereImages::new(
+                r_s,
+                c.network.epsilon,
+                c.fluid.viscosity,
+            )?);
+        }
+        if sphere && c.run.network_forces == crate::solve::DeviceChoice::Device {
+            return Err(Error::Config {
+                file: cfg.source.clone(),
+                message:
+                    "run.network_forces = \"device\" with network.contact.body_flow = \"sphere\": \
+                          the sphere's images are made on the host from the node forces there; \
+                          use \"auto\" or \"host\""
+                        .into(),
+            });
+        }
+        // The network's forces made on the device: its tables kept there for the run (not
+        // with the sphere's images, which need them on the host).
         let device_forces = c
             .run
             .network_forces
             .wants_device(eval.iterates_on_hardware())
-            && network.node_count() > 0;
+            && network.node_count() > 0
+            && !sphere;
         let network_forces = if device_forces {
             eval.keep_network(&network, &anchors)?
         } else {

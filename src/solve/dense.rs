@@ -74,7 +74,26 @@ impl CoupledSystem {
             mu,
             &mut u0a,
         );
-        let sw_rhs = lab.rhs(Some(&u0s), repulsion_total, self.motor_torque);
+        // body_flow = "sphere": the images of the known forces near the body (lab axes, about
+        // the centre), at the swimmer's nodes, the anchors and every node.
+        let images = match &self.sphere_images {
+            None => super::NodeImages::default(),
+            Some(images) => {
+                let rel: Vec<DVec3> = inst.positions.iter().map(|&p| p - inst.centre).collect();
+                let anchors = &self.anchors;
+                images.reflect(&rel, &node_force, |k| anchors.binary_search(&k).is_ok())?
+            }
+        };
+        let relative =
+            |pts: &[DVec3]| -> Vec<DVec3> { pts.iter().map(|&p| p - inst.centre).collect() };
+        images.add_velocities(&relative(lab.nodes()), &mut u0s);
+        images.add_velocities(&relative(&anchors_lab), &mut u0a);
+        let sw_rhs = lab.rhs_with_load(
+            Some(&u0s),
+            repulsion_total + images.force,
+            images.torque,
+            self.motor_torque,
+        );
         let mut b = vec![0.0; d];
         for i in 0..ds {
             b[map(i)] = sw_rhs[i];
@@ -115,6 +134,7 @@ impl CoupledSystem {
         );
         let mut up = vec![DVec3::ZERO; n];
         eval.point_velocities(inst.positions, inst.positions, &forces, eps_n, mu, &mut up);
+        images.add_velocities(&relative(inst.positions), &mut us);
         let mut node_velocity: Vec<DVec3> = us.iter().zip(&up).map(|(a, b)| *a + *b).collect();
         let residual = self
             .anchors

@@ -106,6 +106,10 @@ pub(super) struct Scratch {
     /// Scratch of network forces made here in the swimmer frame.
     link_force: Vec<DVec3>,
     repulsion: Vec<DVec3>,
+    /// `body_flow = "sphere"`: this instant's images of the known forces, and positions
+    /// relative to the body's centre.
+    images: super::NodeImages,
+    relative: Vec<DVec3>,
 }
 
 /// `lu⁻¹ · rhs` on the calling thread. faer's own `solve` takes the global parallelism,
@@ -379,6 +383,40 @@ impl CoupledSystem {
         sc.u_bg.resize(ns, DVec3::ZERO);
         sc.u_a.resize(ns, DVec3::ZERO);
         sc.v_anchor.resize(na, DVec3::ZERO);
+        self.sphere_images_of_known(sc)
+    }
+
+    /// `body_flow = "sphere"`: the images of the known forces near the body, added to their
+    /// velocities at the swimmer's nodes and the anchors (the free nodes' in
+    /// [`CoupledSystem::node_velocities`]); their force and torque go to the swimmer's rows.
+    fn sphere_images_of_known(&self, sc: &mut Scratch) -> Result<()> {
+        sc.images = super::NodeImages::default();
+        let Some(images) = &self.sphere_images else {
+            return Ok(());
+        };
+        if sc.forces_on_device {
+            return Err(Error::Solve(
+                "network.contact.body_flow = \"sphere\" needs the network's forces on the host"
+                    .into(),
+            ));
+        }
+        let c = self.model.centre;
+        sc.relative.clear();
+        sc.relative.extend(sc.pos_sw.iter().map(|&p| p - c));
+        let anchors = &self.anchors;
+        sc.images = images.reflect(&sc.relative, &sc.force_sw, |k| {
+            anchors.binary_search(&k).is_ok()
+        })?;
+        if sc.images.is_empty() {
+            return Ok(());
+        }
+        sc.relative.clear();
+        sc.relative
+            .extend(self.model.surface.mesh.nodes.iter().map(|&p| p - c));
+        sc.images.add_velocities(&sc.relative, &mut sc.u0_swimmer);
+        sc.relative.clear();
+        sc.relative.extend(sc.anchors_sw.iter().map(|&p| p - c));
+        sc.images.add_velocities(&sc.relative, &mut sc.u0_anchor);
         Ok(())
     }
 
@@ -438,7 +476,12 @@ impl CoupledSystem {
         } else {
             sc.u_bg.copy_from_slice(&sc.u0_swimmer);
         }
-        let b = self.model.rhs(Some(&sc.u_bg), sc.rep_sw, self.motor_torque);
+        let b = self.model.rhs_with_load(
+            Some(&sc.u_bg),
+            sc.rep_sw + sc.images.force,
+            sc.images.torque,
+            self.motor_torque,
+        );
         self.stats.full += 1;
         self.operator.apply(&b)
     }
@@ -476,9 +519,12 @@ impl CoupledSystem {
             return None;
         }
         // b without the anchors' flow: the device adds it from f_A.
-        *x = self
-            .model
-            .rhs(Some(&sc.u0_swimmer), sc.rep_sw, self.motor_torque);
+        *x = self.model.rhs_with_load(
+            Some(&sc.u0_swimmer),
+            sc.rep_sw + sc.images.force,
+            sc.images.torque,
+            self.motor_torque,
+        );
         let problem = self.sweep_problem(&sc.anchors_sw, &sc.u0_anchor, inst.rotation);
         let mut judge = StopTest::new(&self.params);
         let done = {
@@ -637,6 +683,12 @@ impl CoupledSystem {
                     &mut sc.point_u,
                 );
             }
+        }
+        if !sc.images.is_empty() {
+            let c = self.model.centre;
+            sc.relative.clear();
+            sc.relative.extend(sc.free_pos.iter().map(|&p| p - c));
+            sc.images.add_velocities(&sc.relative, &mut sc.surface_u);
         }
         out.node_velocity.clear();
         out.node_velocity.resize(n, DVec3::ZERO);

@@ -21,12 +21,14 @@ use glam::{DMat3, DVec3};
 
 pub mod anchors;
 pub mod basis;
+pub mod body_flow;
 mod dense;
 mod fast;
 mod setup;
 
 pub use anchors::{AnchorSolveStats, AnchorSolver, AnchorSolverChoice};
 pub use basis::{AnchorBasis, AnchorReach};
+pub use body_flow::{BodyFlow, NodeImages, SphereImages};
 pub use setup::CoupledSystem;
 
 /// Tuning of the coupling iteration.

@@ -56,6 +56,9 @@ pub struct CoupledSystem {
     pub stats: CouplingStats,
     /// Which node velocities f_A enters.
     pub anchor_flow: AnchorFlow,
+    /// `network.contact.body_flow = "sphere"`: the exact sphere's images of the nodes near
+    /// the body (None: "mesh").
+    pub sphere_images: Option<super::SphereImages>,
     pub(super) scratch: Scratch,
 }
 
@@ -129,6 +132,7 @@ impl CoupledSystem {
             basis: None,
             stats: CouplingStats::default(),
             anchor_flow: AnchorFlow::default(),
+            sphere_images: None,
             scratch: Scratch::default(),
         })
     }
