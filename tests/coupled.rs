@@ -66,6 +66,11 @@ fn mid_traverse(stiffness: f64) -> Case {
 }
 
 fn mid_traverse_in(stiffness: f64, nodes: [usize; 3]) -> Case {
+    mid_traverse_at(stiffness, nodes, 0.004)
+}
+
+/// [`mid_traverse_in`] with the pressed node `gap` μm from the body's surface.
+fn mid_traverse_at(stiffness: f64, nodes: [usize; 3], gap: f64) -> Case {
     let centre = DVec3::new(1.3, 0.05, -0.03);
     let rotation = DMat3::from_euler(glam::EulerRot::ZYX, 0.05, -0.04, 2.1);
     let s = 2.0 * RS;
@@ -90,7 +95,7 @@ fn mid_traverse_in(stiffness: f64, nodes: [usize; 3]) -> Case {
             ) * 0.1;
         }
     }
-    // the free node nearest the body, moved to 0.004 μm from its surface, with long rest
+    // the free node nearest the body, moved to `gap` from its surface, with long rest
     // lengths on its links so that they push it inward
     let k = (0..pos.len())
         .filter(|&k| !net.anchored[k])
@@ -101,7 +106,7 @@ fn mid_traverse_in(stiffness: f64, nodes: [usize; 3]) -> Case {
         })
         .unwrap();
     let n = (pos[k] - centre).normalize();
-    pos[k] = centre + n * (RS + 0.004);
+    pos[k] = centre + n * (RS + gap);
     for (l, s) in net.node_links(k).collect::<Vec<_>>() {
         let _ = s;
         net.links.rest_length[l] *= 1.6;
@@ -613,5 +618,37 @@ fn with_the_sphere_s_images_a_pressed_node_does_not_depend_on_the_body_mesh() {
         "the mesh alone: {} vs {}",
         m115.0,
         m230.0
+    );
+}
+
+#[test]
+fn away_from_contact_the_sphere_s_images_and_the_mesh_give_the_same_swimmer() {
+    // The node nearest the body 0.1 μm from its surface (within the images' full weight, and
+    // far enough for a 454-vertex mesh to carry its flow: T3 error 6·10⁻³ at 0.08 μm): the
+    // images and the mesh alone, on the same body, must give the same swimmer and node
+    // motion — an independent check of the images' rows (flagellum, force, torque). Measured:
+    // U, Ω_B, Ω_F within 10⁻⁷; the node's radial speed −4.1705 (images) against −4.1762
+    // (mesh; −4.1715 with 1 000 vertices), tangential 43.6534 / 43.6531.
+    let c = mid_traverse_at(25.0, [3, 4, 4], 0.1);
+    let mut run = |sphere: bool| {
+        let mut sys = sphere_system(454, &c.net, sphere);
+        let s = fast(&mut sys, &c);
+        (s, pressed_node_motion(&mut sys, &c))
+    };
+    let ((s, sn), (m, mn)) = (run(true), run(false));
+    assert!((s.velocity - m.velocity).length() < 1e-6 * m.velocity.length());
+    assert!((s.body_rate - m.body_rate).length() < 1e-6 * m.body_rate.length());
+    assert!((s.motor_rate - m.motor_rate).abs() < 1e-6 * m.motor_rate);
+    assert!(
+        (sn.0 - mn.0).abs() < 0.01 * mn.0.abs(),
+        "radial {} vs {}",
+        sn.0,
+        mn.0
+    );
+    assert!(
+        (sn.1 - mn.1).abs() < 1e-3 * mn.1,
+        "tangential {} vs {}",
+        sn.1,
+        mn.1
     );
 }

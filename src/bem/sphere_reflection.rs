@@ -582,6 +582,32 @@ mod tests {
     }
 
     #[test]
+    fn a_target_s_truncated_series_equals_the_whole_one() {
+        // Each target sums only the degrees its distance needs: against the same reflection
+        // to a tolerance 100 times tighter (more degrees, for every target).
+        let s = SphereReflection::new(A, EPS, MU).unwrap();
+        let tight = SphereReflection {
+            tolerance: 1e-15,
+            ..s
+        };
+        for (y, f) in cases() {
+            let (r, t) = (s.reflect(y, f).unwrap(), tight.reflect(y, f).unwrap());
+            let scale = blob(y.normalize() * A, y, f, EPS).length();
+            for dir in directions(40) {
+                for k in [0.3, 0.9, 0.999, 1.001, 1.05, 1.5, 3.0, 20.0] {
+                    let x = dir * A * k;
+                    let d = (r.velocity(x) - t.velocity(x)).length();
+                    assert!(
+                        d < 1e-11 * scale,
+                        "{d:e} at r = {k} a, source gap {}",
+                        y.length() - A
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn a_source_at_the_centre_and_bad_parameters() {
         let s = SphereReflection::new(A, EPS, MU).unwrap();
         let r = s.reflect(DVec3::ZERO, DVec3::X).unwrap();
