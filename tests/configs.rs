@@ -228,3 +228,22 @@ fn info_reports_what_a_config_will_hold() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("no_such_config.toml"), "{e}");
 }
+
+/// The converged cases are the paper's no-remodeling E = 25 cases with the sphere's exact
+/// response for the nodes near the body, and nothing else changed.
+#[test]
+fn the_converged_configs_change_only_the_body_flow() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let load = |n: &str| LoadedConfig::from_file(&dir.join(n)).unwrap().config;
+    for case in ["E25_hookean", "E25_eta10", "E25_eta1"] {
+        let converged = load(&format!("converged/{case}_sphere.toml"));
+        let mut paper = load(&format!("{case}.toml"));
+        assert_eq!(paper.network.contact.body_flow, swimnet::solve::BodyFlow::Mesh);
+        assert_eq!(
+            converged.network.contact.body_flow,
+            swimnet::solve::BodyFlow::Sphere
+        );
+        paper.network.contact.body_flow = swimnet::solve::BodyFlow::Sphere;
+        assert_eq!(paper, converged, "{case}");
+    }
+}
