@@ -238,7 +238,10 @@ fn the_converged_configs_change_only_the_body_flow() {
     for case in ["E25_hookean", "E25_eta10", "E25_eta1"] {
         let converged = load(&format!("converged/{case}_sphere.toml"));
         let mut paper = load(&format!("{case}.toml"));
-        assert_eq!(paper.network.contact.body_flow, swimnet::solve::BodyFlow::Mesh);
+        assert_eq!(
+            paper.network.contact.body_flow,
+            swimnet::solve::BodyFlow::Mesh
+        );
         assert_eq!(
             converged.network.contact.body_flow,
             swimnet::solve::BodyFlow::Sphere

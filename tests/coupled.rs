@@ -595,7 +595,7 @@ fn with_the_sphere_s_images_a_pressed_node_does_not_depend_on_the_body_mesh() {
     // the images must agree with 454 within 1 %; the mesh alone moves by a factor between 115
     // and 230.
     let c = mid_traverse(25.0);
-    let mut motion =
+    let motion =
         |v: usize, sphere: bool| pressed_node_motion(&mut sphere_system(v, &c.net, sphere), &c);
     let (s115, s454) = (motion(115, true), motion(454, true));
     let (m115, m230) = (motion(115, false), motion(230, false));
@@ -630,7 +630,7 @@ fn away_from_contact_the_sphere_s_images_and_the_mesh_give_the_same_swimmer() {
     // U, Ω_B, Ω_F within 10⁻⁷; the node's radial speed −4.1705 (images) against −4.1762
     // (mesh; −4.1715 with 1 000 vertices), tangential 43.6534 / 43.6531.
     let c = mid_traverse_at(25.0, [3, 4, 4], 0.1);
-    let mut run = |sphere: bool| {
+    let run = |sphere: bool| {
         let mut sys = sphere_system(454, &c.net, sphere);
         let s = fast(&mut sys, &c);
         (s, pressed_node_motion(&mut sys, &c))

@@ -57,12 +57,21 @@ pub struct Penetration {
 /// The contact limits of a run in μm (`network.contact`, given in units of δ).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactLimits {
-    /// A step ending with a node deeper than this, and deeper than where it started, is
-    /// rejected ([`Rhs::admissible`]).
+    /// A step ending with a node deeper than this, and deeper than where it started by more
+    /// than `sink`, is rejected ([`Rhs::admissible`]).
     pub retry: f64,
     /// A node deeper than this after an accepted step stops the run.
     pub stop: f64,
+    /// How much deeper than at its start a step may leave the deepest node past the retry
+    /// depth: [`SINK_PER_STEP`] δ. A node that sinks slowly beyond the retry depth (the
+    /// resolved contact of `body_flow = "sphere"` sits at 1–3 δ) then goes on in steps of
+    /// ordinary size instead of being halved at every step until the step vanishes; an
+    /// overshoot of a step (a jump) is still retried.
+    pub sink: f64,
 }
+
+/// The deepening per step allowed past the retry depth, in units of δ.
+pub const SINK_PER_STEP: f64 = 0.1;
 
 /// Everything the right-hand side needs.
 pub struct Dynamics {
@@ -304,9 +313,9 @@ impl Rhs for Dynamics {
     }
 
     /// SPEC §5: a step that ends with a node deeper than the retry depth, and deeper than the
-    /// deepest node where it started, is retried smaller.
+    /// deepest node where it started by more than [`ContactLimits::sink`], is retried smaller.
     fn admissible(&mut self, _t_new: f64, y_new: &[f64], y_old: &[f64]) -> Result<bool> {
         let new = self.penetration(y_new).depth;
-        Ok(new <= self.contact.retry || new <= self.penetration(y_old).depth)
+        Ok(new <= self.contact.retry || new <= self.penetration(y_old).depth + self.contact.sink)
     }
 }

@@ -285,6 +285,7 @@ impl Simulation {
             contact: ContactLimits {
                 retry: c.network.contact.retry_depth * decay,
                 stop: c.network.contact.stop_depth * decay,
+                sink: dynamics::SINK_PER_STEP * decay,
             },
             stiff: dynamics::StiffSettings {
                 contact_mobility: if c.network.contact.stiff_columns > 0 {
