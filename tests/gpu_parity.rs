@@ -498,6 +498,27 @@ fn inside_lattice_run(
     coupling: &str,
     run: &str,
 ) -> (swimnet::sim::Simulation, Vec<f64>) {
+    inside_lattice_contact(
+        backend,
+        precision,
+        anchor_flow,
+        anchor_solver,
+        coupling,
+        run,
+        "",
+    )
+}
+
+/// As [`inside_lattice_run`], with lines of `[network.contact]` too.
+fn inside_lattice_contact(
+    backend: &str,
+    precision: &str,
+    anchor_flow: &str,
+    anchor_solver: &str,
+    coupling: &str,
+    run: &str,
+    contact: &str,
+) -> (swimnet::sim::Simulation, Vec<f64>) {
     let text = format!(
         r#"
 [mesh]
@@ -508,6 +529,8 @@ flagellum_along = 16
 nodes = [3, 6, 6]
 stiffness = 25.0
 anchor_flow = "{anchor_flow}"
+[network.contact]
+{contact}
 [run]
 backend = "{backend}"
 precision = "{precision}"
@@ -1128,4 +1151,59 @@ fn network_forces_over_many_sources_match_the_host() {
         "velocities {e_forces:.2e} from the forces alone"
     );
     assert!(rel <= 1e-12, "Σ f_R {total} against {host}");
+}
+
+/// `network.contact.body_flow = "sphere"`: the images are made on the host from the forces
+/// there, the sums on the device — the right-hand side on the GPU in f64 against the CPU's to
+/// 1e-12 (node velocities, U, Ω_B, Ω_F), and the images really change it (against "mesh").
+/// The swimmer is moved 0.45 μm further (nodes 0.27 μm from the body) and the state disturbed
+/// (a node 0.5 δ inside the body, the rest displaced); the explicit "device" network forces
+/// are refused with both settings named.
+#[test]
+fn sphere_images_on_the_gpu_match_the_cpu() {
+    let Some(probe) = gpu(Precision::F64) else {
+        return;
+    };
+    drop(probe);
+    let sphere = "body_flow = \"sphere\"";
+    let at = |backend: &str, contact: &str| {
+        let (sim, mut y) = inside_lattice_contact(backend, "f64", "all", "dense", "", "", contact);
+        let mut c = sim.dynamics.layout.view(&y).centre();
+        c.x += 0.45;
+        sim.dynamics.layout.view_mut(&mut y).set_centre(c);
+        let mut sim = sim;
+        disturb(&mut sim, &mut y);
+        (sim, y)
+    };
+    let (mut cpu, y) = at("cpu", sphere);
+    let mut dy = vec![0.0; y.len()];
+    cpu.dynamics.eval(0.0, &y, &mut dy).unwrap();
+    let reference = cpu.dynamics.last.clone();
+    let (mut mesh, _) = at("cpu", "");
+    mesh.dynamics.eval(0.0, &y, &mut dy).unwrap();
+    let [changed, ..] = differences(&mesh.dynamics.last, &reference);
+    assert!(
+        changed > 1e-4,
+        "the images change the node velocities by {changed:.2e} only"
+    );
+    let (mut g, _) = at("gpu", sphere);
+    assert!(g.dynamics.eval.name().starts_with("gpu"));
+    g.dynamics.eval(0.0, &y, &mut dy).unwrap();
+    for (what, e) in ["node", "U", "Ω_B", "Ω_F"]
+        .iter()
+        .zip(differences(&g.dynamics.last, &reference))
+    {
+        assert!(e <= 1e-12, "{what} {e:.3e}");
+    }
+    let text = "[network]\nnodes = [3, 6, 6]\n[network.contact]\nbody_flow = \"sphere\"\n\
+                [run]\nbackend = \"gpu\"\nnetwork_forces = \"device\"\n";
+    let cfg = LoadedConfig {
+        config: toml::from_str(text).unwrap(),
+        ..LoadedConfig::builtin()
+    };
+    let e = swimnet::sim::Simulation::new(cfg, None)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("network_forces") && e.contains("sphere"), "{e}");
 }
