@@ -1,3 +1,7 @@
+//! `swimnet bench`: the memory a config will need, one right-hand side on the fast and the
+//! brute-force path, steps and right-hand sides per rotation, the projected run time (text or
+//! JSON).
+
 use std::path::PathBuf;
 use std::time::Instant;
 

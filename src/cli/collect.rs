@@ -1,3 +1,5 @@
+//! `swimnet collect DIR`: a sweep folder's summaries gathered into `DIR/summary.csv`.
+
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]

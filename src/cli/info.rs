@@ -1,3 +1,6 @@
+//! `swimnet info`: the GPU adapters wgpu sees and which one a run would take; with a config,
+//! what a run of it will hold and the memory estimated before anything is allocated.
+
 use swimnet::backend::gpu::{adapters, choose, Choice};
 
 use swimnet::config::LoadedConfig;

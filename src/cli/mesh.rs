@@ -1,3 +1,5 @@
+//! `swimnet mesh`: the swimmer's mesh of a config written as VTK for ParaView.
+
 use std::path::PathBuf;
 
 use swimnet::config::LoadedConfig;

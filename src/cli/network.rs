@@ -1,3 +1,5 @@
+//! `swimnet network`: a config's network (counts and extent), as text or JSON, VTK or CSV.
+
 use std::path::PathBuf;
 
 use swimnet::config::LoadedConfig;

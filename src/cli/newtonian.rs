@@ -1,3 +1,5 @@
+//! `swimnet newtonian`: the free swimmer alone (speed, body and motor rates, efficiency).
+
 use std::path::PathBuf;
 
 use swimnet::backend::cpu::CpuEvaluator;

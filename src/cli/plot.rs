@@ -1,3 +1,6 @@
+//! `swimnet plot`: the figures of a run, of a sweep folder or collected table, or of several
+//! runs side by side.
+
 use std::path::PathBuf;
 
 use swimnet::plot::run::RunPlotOptions;

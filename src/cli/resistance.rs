@@ -1,3 +1,5 @@
+//! `swimnet resistance`: the 6×6 resistance matrix of a mesh or a generated sphere.
+
 use std::path::PathBuf;
 
 use glam::DVec3;

@@ -1,3 +1,6 @@
+//! `swimnet run` and `swimnet resume`: a coupled simulation into its run folder, and the
+//! continuation of a killed one from its checkpoint.
+
 use std::path::PathBuf;
 
 use swimnet::config::LoadedConfig;

@@ -1,3 +1,6 @@
+//! `swimnet sweep`: a grid of cases run side by side, as shards, one case, a SLURM job array,
+//! or its status.
+
 use std::path::{Path, PathBuf};
 
 use swimnet::sweep::runner::{available_cores, prepare, Outcome};
