@@ -13,8 +13,8 @@ use swimnet::network::repulsion::{default_decay_length, Repulsion};
 use swimnet::network::Network;
 use swimnet::sim::Simulation;
 use swimnet::solve::{
-    AnchorReach, CoupledParams, CoupledSolution, CoupledSystem, CouplingStop, Instant, NodeForces,
-    WarmStart,
+    AnchorReach, CoupledParams, CoupledSolution, CoupledSystem, CouplingStop, InstantState,
+    NodeForces, WarmStart,
 };
 
 const RS: f64 = 0.6204;
@@ -136,8 +136,8 @@ fn mid_traverse_at(stiffness: f64, nodes: [usize; 3], gap: f64) -> Case {
     }
 }
 
-fn instant(c: &Case) -> Instant<'_> {
-    Instant {
+fn instant(c: &Case) -> InstantState<'_> {
+    InstantState {
         centre: c.centre,
         rotation: c.rotation,
         positions: &c.pos,

@@ -8,7 +8,7 @@ use std::time::Instant;
 use swimnet::config::LoadedConfig;
 use swimnet::ode::Rhs;
 use swimnet::sim::Simulation;
-use swimnet::solve::Instant as Inst;
+use swimnet::solve::InstantState as Inst;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {

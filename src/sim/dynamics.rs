@@ -8,7 +8,7 @@ use crate::error::{Error, Result};
 use crate::network::repulsion::Repulsion;
 use crate::network::Network;
 use crate::ode::{Rhs, StiffJacobian};
-use crate::solve::{CoupledSolution, CoupledSystem, Instant, NodeForces, WarmStart};
+use crate::solve::{CoupledSolution, CoupledSystem, InstantState, NodeForces, WarmStart};
 
 /// Buffers reused by every evaluation.
 #[derive(Default)]
@@ -211,7 +211,7 @@ impl Rhs for Dynamics {
                 repulsion_total: total,
             },
         };
-        let inst = Instant {
+        let inst = InstantState {
             centre: x,
             rotation: rf,
             positions: &self.work.pos,

@@ -4,7 +4,7 @@
 use faer::prelude::*;
 use glam::DVec3;
 
-use super::{CoupledSolution, CoupledSystem, Instant};
+use super::{CoupledSolution, CoupledSystem, InstantState};
 use crate::backend::{Evaluator, Targets};
 use crate::error::{Error, Result};
 use crate::kernel::cortez2005::point_block;
@@ -15,7 +15,7 @@ impl CoupledSystem {
     pub fn solve_dense(
         &self,
         eval: &dyn Evaluator,
-        inst: &Instant,
+        inst: &InstantState,
     ) -> Result<(CoupledSolution, f64)> {
         let lab = self.model.transformed(inst.rotation, inst.centre);
         let (node_force, repulsion_total) = inst.host_forces();

@@ -9,7 +9,8 @@ use glam::{DMat3, DVec3};
 
 use super::anchors::{AnchorSolveStats, AnchorSolver};
 use super::{
-    CoupledSolution, CoupledSystem, CouplingStop, Instant, NodeForces, WarmStart, DISCARD_FRACTION,
+    CoupledSolution, CoupledSystem, CouplingStop, InstantState, NodeForces, WarmStart,
+    DISCARD_FRACTION,
 };
 use crate::backend::Evaluator;
 use crate::bem::swimmer::{SwimmerModel, SwimmerSolution};
@@ -201,7 +202,7 @@ impl CoupledSystem {
     pub fn solve(
         &mut self,
         eval: &dyn Evaluator,
-        inst: &Instant,
+        inst: &InstantState,
         warm: &mut WarmStart,
         out: &mut CoupledSolution,
     ) -> Result<()> {
@@ -215,7 +216,7 @@ impl CoupledSystem {
         &mut self,
         sc: &mut Scratch,
         eval: &dyn Evaluator,
-        inst: &Instant,
+        inst: &InstantState,
         warm: &mut WarmStart,
         out: &mut CoupledSolution,
     ) -> Result<()> {
@@ -266,7 +267,7 @@ impl CoupledSystem {
     }
 
     /// Node positions and forces, the anchors and the current f_A in the swimmer frame.
-    fn to_swimmer_frame(&self, sc: &mut Scratch, inst: &Instant, anchor_force: &[DVec3]) {
+    fn to_swimmer_frame(&self, sc: &mut Scratch, inst: &InstantState, anchor_force: &[DVec3]) {
         let rt = inst.rotation.transpose();
         sc.pos_sw.clear();
         sc.pos_sw
@@ -313,7 +314,7 @@ impl CoupledSystem {
         &mut self,
         sc: &mut Scratch,
         eval: &dyn Evaluator,
-        inst: &Instant,
+        inst: &InstantState,
     ) -> Result<()> {
         let (mu, eps_n) = (self.model.viscosity, self.node_epsilon);
         let ns = self.model.nodes().len();
@@ -511,7 +512,7 @@ impl CoupledSystem {
         &mut self,
         sc: &mut Scratch,
         eval: &dyn Evaluator,
-        inst: &Instant,
+        inst: &InstantState,
         x: &mut Vec<f64>,
     ) -> Option<Result<(usize, CouplingStop)>> {
         // (device_sweeps implies anchors: nothing is kept without them.)
@@ -625,7 +626,7 @@ impl CoupledSystem {
         &self,
         sc: &mut Scratch,
         eval: &dyn Evaluator,
-        inst: &Instant,
+        inst: &InstantState,
         sol: &SwimmerSolution,
         out: &mut CoupledSolution,
     ) -> Result<()> {

@@ -117,7 +117,7 @@ impl AnchorFlow {
 }
 
 /// The configuration at one instant, in the lab frame.
-pub struct Instant<'a> {
+pub struct InstantState<'a> {
     /// X.
     pub centre: DVec3,
     /// R_F: swimmer (flagellum) frame → lab.
@@ -143,7 +143,7 @@ pub enum NodeForces<'a> {
     Network(crate::backend::NetworkForces<'a>),
 }
 
-impl Instant<'_> {
+impl InstantState<'_> {
     /// g + f_R at every node in the lab frame and Σ f_R, made on the host where the
     /// evaluator was to make them.
     pub fn host_forces(&self) -> (std::borrow::Cow<'_, [DVec3]>, DVec3) {
