@@ -71,9 +71,20 @@ impl SphereImages {
     pub const INNER: f64 = 0.3;
     pub const OUTER: f64 = 0.6;
 
+    /// Fails when a node on the surface (the worst case) would need more than
+    /// [`crate::bem::sphere_reflection::MAX_DEGREE`] degrees (a blob far smaller than the body).
     pub fn new(radius: f64, epsilon: f64, viscosity: f64) -> Result<Self> {
+        let reflection = SphereReflection::new(radius, epsilon, viscosity)?;
+        reflection.degree_for(radius).map_err(|e| {
+            Error::invalid(
+                "network.epsilon",
+                format!(
+                    "{epsilon} μm with network.contact.body_flow = \"sphere\" and R_S = {radius} μm: {e}"
+                ),
+            )
+        })?;
         Ok(SphereImages {
-            reflection: SphereReflection::new(radius, epsilon, viscosity)?,
+            reflection,
             inner: Self::INNER,
             outer: Self::OUTER,
         })
@@ -192,5 +203,10 @@ mod tests {
             "{e}"
         );
         assert!(s.reflect(&pos, &f, |k| k == 1).is_ok());
+        // A blob too small for the series is refused when the images are set up.
+        let e = SphereImages::new(0.6204, 1e-5, 1.0)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("network.epsilon") && e.contains("degree"), "{e}");
     }
 }
