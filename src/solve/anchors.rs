@@ -154,7 +154,7 @@ impl AnchorSolver {
         match self {
             AnchorSolver::Dense(lu) => {
                 let rhs = Mat::from_fn(3 * b.len(), 1, |i, _| (rotation * b[i / 3])[i % 3]);
-                let x = super::fast::lu_solve_sequential(lu, rhs);
+                let x = lu_solve_sequential(lu, rhs);
                 let rt = rotation.transpose();
                 for (k, fk) in f.iter_mut().enumerate() {
                     *fk = rt * DVec3::new(x[(3 * k, 0)], x[(3 * k + 1, 0)], x[(3 * k + 2, 0)]);
@@ -247,6 +247,32 @@ pub fn conjugate_gradients(
         "the anchor solve (conjugate gradients) did not reach the relative residual {tolerance:.1e} in {max_iterations} iterations ({:.2e}); raise run.coupling.anchor_max_iterations or use run.coupling.anchor_solver = \"dense\"",
         rr.sqrt() / bnorm
     )))
+}
+
+/// `lu⁻¹ · rhs` on the calling thread. faer's own `solve` takes the global parallelism,
+/// which splits the work by the number of threads and so changes the last bits with it: the
+/// per-instant dense work is kept sequential so that a run gives the same numbers with any
+/// thread count (the N×M sums, parallel per target, are exact in any split).
+fn lu_solve_sequential(lu: &PartialPivLu<f64>, mut rhs: Mat<f64>) -> Mat<f64> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::lu::partial_pivoting::solve;
+    let n = rhs.nrows();
+    let k = rhs.ncols();
+    let mut mem = MemBuffer::new(solve::solve_in_place_scratch::<usize, f64>(
+        n,
+        k,
+        faer::Par::Seq,
+    ));
+    solve::solve_in_place_with_conj(
+        lu.L(),
+        lu.U(),
+        lu.P(),
+        faer::Conj::No,
+        rhs.as_mut(),
+        faer::Par::Seq,
+        MemStack::new(&mut mem),
+    );
+    rhs
 }
 
 #[cfg(test)]

@@ -3,8 +3,6 @@
 //! forces; f_A predicted from the previous tractions; the one full swimmer solve; the
 //! Gauss–Seidel coupling with the anchors (its stop recorded); the network nodes' velocities.
 
-use faer::linalg::solvers::PartialPivLu;
-use faer::prelude::*;
 use glam::{DMat3, DVec3};
 
 use super::anchors::{AnchorSolveStats, AnchorSolver};
@@ -111,32 +109,6 @@ pub(super) struct Scratch {
     /// relative to the body's centre.
     images: super::NodeImages,
     relative: Vec<DVec3>,
-}
-
-/// `lu⁻¹ · rhs` on the calling thread. faer's own `solve` takes the global parallelism,
-/// which splits the work by the number of threads and so changes the last bits with it: the
-/// per-instant dense work is kept sequential so that a run gives the same numbers with any
-/// thread count (the N×M sums, parallel per target, are exact in any split).
-pub(super) fn lu_solve_sequential(lu: &PartialPivLu<f64>, mut rhs: Mat<f64>) -> Mat<f64> {
-    use faer::dyn_stack::{MemBuffer, MemStack};
-    use faer::linalg::lu::partial_pivoting::solve;
-    let n = rhs.nrows();
-    let k = rhs.ncols();
-    let mut mem = MemBuffer::new(solve::solve_in_place_scratch::<usize, f64>(
-        n,
-        k,
-        faer::Par::Seq,
-    ));
-    solve::solve_in_place_with_conj(
-        lu.L(),
-        lu.U(),
-        lu.P(),
-        faer::Conj::No,
-        rhs.as_mut(),
-        faer::Par::Seq,
-        MemStack::new(&mut mem),
-    );
-    rhs
 }
 
 /// The coupling's stop test, after each sweep's anchor update (the same wherever the
