@@ -19,7 +19,7 @@ use std::time::Instant;
 use glam::DVec3;
 use swimnet::backend::cpu::CpuEvaluator;
 use swimnet::bem::near_wall::{
-    pressed_node_exact, rotating_flow, translating_flow, turn, FixedSphere, Site,
+    pressed_node_exact, rotating_flow, translating_flow, FixedSphere, Site,
 };
 use swimnet::bem::rigid::resistance_matrix;
 use swimnet::bem::sphere_reflection::SphereReflection;
@@ -166,7 +166,10 @@ fn report(vertices: &[usize]) -> swimnet::error::Result<()> {
             let y0 = near.normalize() * (RS + gap);
             let mut m = Vec::new();
             for k in 0..96 {
-                let rot = turn(DVec3::X, 2.0 * std::f64::consts::PI * k as f64 / 96.0);
+                let rot = glam::DMat3::from_axis_angle(
+                    DVec3::X,
+                    2.0 * std::f64::consts::PI * k as f64 / 96.0,
+                );
                 let y = rot * y0;
                 let n = y.normalize();
                 m.push(s.pressed_node(&eval, y, n, EPS_N)?.0.dot(n));

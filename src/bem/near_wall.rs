@@ -13,7 +13,7 @@
 
 use faer::linalg::solvers::PartialPivLu;
 use faer::prelude::*;
-use glam::{DMat3, DVec3};
+use glam::DVec3;
 
 use super::sphere_reflection::SphereReflection;
 use super::Surface;
@@ -211,9 +211,4 @@ pub fn pressed_node_exact(
     let e2 = reflection.epsilon * reflection.epsilon;
     let u = r.velocity(y) + apply(DVec3::ZERO, force, e2) * prefactor(reflection.viscosity);
     Ok((u, r.force(), r.torque()))
-}
-
-/// The rotation by `angle` about `axis` (unit).
-pub fn turn(axis: DVec3, angle: f64) -> DMat3 {
-    DMat3::from_axis_angle(axis, angle)
 }

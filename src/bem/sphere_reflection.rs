@@ -38,6 +38,9 @@
 //! equivalently (reciprocal theorem with the translating and rotating sphere) F = (3μ/2a)∮ data
 //! and T = 3μ ∮ n̂ × data, which the tests check by direct quadrature.
 
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
+
 use glam::DVec3;
 
 use crate::error::{Error, Result};
@@ -62,11 +65,10 @@ pub struct SphereReflection {
     pub tolerance: f64,
 }
 
-/// The coefficients of one degree: A, B, C of the data; exterior (α, β) and interior (α', β').
+/// The coefficients of one degree, from the data's A, B, C: exterior (α, β), interior
+/// (α', β') and the toroidal C (the same on both sides).
 #[derive(Clone, Copy, Debug, Default)]
 struct Degree {
-    a: f64,
-    b: f64,
     c: f64,
     alpha: f64,
     beta: f64,
@@ -83,8 +85,6 @@ impl Degree {
         let beta_in = -(nf + 1.0) * (2.0 * nf + 3.0) * (a - nf * b) / nf;
         let alpha_in = b - (nf + 3.0) * beta_in / (2.0 * (nf + 1.0) * (2.0 * nf + 3.0));
         Degree {
-            a,
-            b,
             c,
             alpha,
             beta,
@@ -117,22 +117,73 @@ pub struct Reflected {
     log_tolerance: f64,
 }
 
-/// Legendre P_n(x) and P_n'(x) for n = 0..=n_max into `p`, `dp`.
-fn legendre(x: f64, n_max: usize, p: &mut Vec<f64>, dp: &mut Vec<f64>) {
-    p.clear();
-    dp.clear();
-    p.push(1.0);
-    dp.push(0.0);
-    if n_max == 0 {
-        return;
+/// Legendre P_n(x) and P_n'(x) for n = 0, 1, 2, … by their recurrences, (2n+1)xP_n =
+/// (n+1)P_{n+1} + nP_{n−1} and P'_{n+1} = P'_{n−1} + (2n+1)P_n, one degree at a time (the
+/// series are summed as they go: nothing is stored).
+struct Legendre {
+    x: f64,
+    n: usize,
+    /// (P_{n−1}, P_n) and (P'_{n−1}, P'_n).
+    p: (f64, f64),
+    dp: (f64, f64),
+}
+
+impl Legendre {
+    fn new(x: f64) -> Self {
+        Legendre {
+            x,
+            n: 0,
+            p: (0.0, 1.0),
+            dp: (0.0, 0.0),
+        }
     }
-    p.push(x);
-    dp.push(1.0);
-    for n in 1..n_max {
-        let nf = n as f64;
-        p.push(((2.0 * nf + 1.0) * x * p[n] - nf * p[n - 1]) / (nf + 1.0));
-        dp.push(dp[n - 1] + (2.0 * nf + 1.0) * p[n]);
+}
+
+impl Iterator for Legendre {
+    /// (n, P_n(x), P_n'(x)).
+    type Item = (usize, f64, f64);
+    fn next(&mut self) -> Option<Self::Item> {
+        let out = (self.n, self.p.1, self.dp.1);
+        let nf = self.n as f64;
+        let next = if self.n == 0 {
+            (self.x, 1.0)
+        } else {
+            (
+                ((2.0 * nf + 1.0) * self.x * self.p.1 - nf * self.p.0) / (nf + 1.0),
+                self.dp.0 + (2.0 * nf + 1.0) * self.p.1,
+            )
+        };
+        self.p = (self.p.1, next.0);
+        self.dp = (self.dp.1, next.1);
+        self.n += 1;
+        Some(out)
     }
+}
+
+/// The Gauss–Legendre rule with `n` points on [0, 1], made once per process and size: the
+/// reflections of a run (a few per right-hand side) reuse them instead of solving for the
+/// nodes each time.
+fn rule(n: usize) -> Arc<(Vec<f64>, Vec<f64>)> {
+    type Rules = Mutex<HashMap<usize, Arc<(Vec<f64>, Vec<f64>)>>>;
+    static RULES: OnceLock<Rules> = OnceLock::new();
+    let rules = RULES.get_or_init(Default::default);
+    let cached = |r: &Rules| {
+        r.lock()
+            .expect("nothing panics while the rule cache is held")
+            .get(&n)
+            .cloned()
+    };
+    if let Some(r) = cached(rules) {
+        return r;
+    }
+    // Made outside the lock (other threads go on); the first one stored is kept.
+    let made = Arc::new(gauss_legendre(n));
+    rules
+        .lock()
+        .expect("nothing panics while the rule cache is held")
+        .entry(n)
+        .or_insert(made)
+        .clone()
 }
 
 /// A frame with `e3` as its third axis and the part of `t` across `e3` as its first (any
@@ -232,16 +283,15 @@ impl SphereReflection {
         let normal = force.dot(frame[2]);
         let tangential = force.dot(frame[0]);
         let (n_max, n_quad) = self.degree_for(d)?;
-        let (xs, ws) = gauss_legendre(n_quad);
+        let rule = rule(n_quad);
+        let (xs, ws) = (&rule.0, &rule.1);
         let mut sums_n = vec![[0.0f64; 2]; n_max + 1];
         let mut sums_t = vec![[0.0f64; 3]; n_max + 1];
-        let (mut p, mut dp) = (Vec::new(), Vec::new());
-        for (&s, &w) in xs.iter().zip(&ws) {
+        for (&s, &w) in xs.iter().zip(ws) {
             // Gauss–Legendre on [0, 1] → x = cos θ on [−1, 1] (dx = sin θ dθ).
             let x = 1.0 - 2.0 * s;
             let w = 2.0 * w;
             let sin_t = (1.0 - x * x).max(0.0).sqrt();
-            legendre(x, n_max, &mut p, &mut dp);
             // Normal force: g_r, g_θ at φ = 0.
             let (g, [rh, th, _]) = self.data(d, DVec3::Z, x, 0.0);
             let (gr, gt) = (g.dot(rh), g.dot(th));
@@ -250,16 +300,16 @@ impl SphereReflection {
             let (g0, [rh0, th0, _]) = self.data(d, DVec3::X, x, 0.0);
             let (g1, [_, _, ph1]) = self.data(d, DVec3::X, x, std::f64::consts::FRAC_PI_2);
             let (tr, tt, tp) = (g0.dot(rh0), g0.dot(th0), g1.dot(ph1));
-            for n in 0..=n_max {
+            for (n, pn, dpn) in Legendre::new(x).take(n_max + 1) {
                 let nn1 = (n * (n + 1)) as f64;
                 // Y_n = P_n, ∂θY_n = −sin θ P_n'.
-                sums_n[n][0] += w * gr * p[n];
-                sums_n[n][1] += w * gt * (-sin_t * dp[n]);
+                sums_n[n][0] += w * gr * pn;
+                sums_n[n][1] += w * gt * (-sin_t * dpn);
                 // Y = P_n¹ cos φ with P_n¹ = sin θ P_n': P_n¹/sin θ = P_n',
                 // ∂θP_n¹ = n(n+1)P_n − x P_n'.
-                let p1 = sin_t * dp[n];
-                let p1_over_sin = dp[n];
-                let dp1 = nn1 * p[n] - x * dp[n];
+                let p1 = sin_t * dpn;
+                let p1_over_sin = dpn;
+                let dp1 = nn1 * pn - x * dpn;
                 sums_t[n][0] += w * tr * p1;
                 sums_t[n][1] += w * (tt * dp1 - tp * p1_over_sin);
                 sums_t[n][2] += w * (-tt * p1_over_sin + tp * dp1);
@@ -338,14 +388,11 @@ impl Reflected {
         } else {
             self.degree()
         };
-        let mut p = Vec::with_capacity(n_max + 1);
-        let mut dp = Vec::with_capacity(n_max + 1);
-        legendre(cos_t, n_max, &mut p, &mut dp);
         // q^n, kept as the series runs (q ≤ 1 on both sides).
         let mut qn = 1.0;
         let (mut ur_n, mut ut_n) = (0.0, 0.0);
         let (mut ur_t, mut ut_t, mut up_t) = (0.0, 0.0, 0.0);
-        for n in 1..=n_max {
+        for (n, pn, dpn) in Legendre::new(cos_t).take(n_max + 1).skip(1) {
             qn *= q;
             let nf = n as f64;
             let (ra, ta, rb, tb, tc) = if outside {
@@ -380,8 +427,6 @@ impl Reflected {
                 };
                 (al * ra + be * rb, al * ta + be * tb, s.c * tc)
             };
-            let pn = p[n];
-            let dpn = dp[n];
             // Normal force: Y = P_n, Ψ = −sin θ P_n' θ̂.
             let (rn, tn, _) = coef(&self.normal_series[n - 1]);
             ur_n += rn * pn;
@@ -411,14 +456,6 @@ impl Reflected {
     pub fn torque(&self) -> DVec3 {
         let k = 8.0 * std::f64::consts::PI * self.viscosity * self.radius * self.radius;
         -self.frame[1] * self.tangential_series[0].c * self.tangential * k
-    }
-
-    /// The data's degree-n coefficients (A, B, C) of the unit normal and tangential forces,
-    /// for reports of the series' decay.
-    pub fn coefficients(&self, n: usize) -> Option<([f64; 3], [f64; 3])> {
-        let s = self.normal_series.get(n.checked_sub(1)?)?;
-        let t = self.tangential_series.get(n - 1)?;
-        Some(([s.a, s.b, s.c], [t.a, t.b, t.c]))
     }
 }
 

@@ -183,7 +183,6 @@ impl SwimmerModel {
         torque: DVec3,
         motor_torque: f64,
     ) -> Vec<f64> {
-        let repulsion = force;
         let nn = self.nodes().len();
         let mut b = vec![0.0; self.dim()];
         if let Some(bg) = background {
@@ -194,7 +193,7 @@ impl SwimmerModel {
             }
         }
         for k in 0..3 {
-            b[3 * nn + k] = -repulsion[k];
+            b[3 * nn + k] = -force[k];
             b[3 * nn + 3 + k] = -torque[k];
         }
         b[3 * nn + 6] = MOTOR_SIGN * motor_torque;
