@@ -77,28 +77,12 @@ fn report(vertices: &[usize]) -> swimnet::error::Result<()> {
             .fold(0.0, f64::max);
         // T1/T2: exact and solved tractions.
         let nodes = s.nodes().to_vec();
-        let exact_t: Vec<DVec3> = nodes.iter().map(|_| u * (1.5 * MU / RS)).collect();
-        let exact_r: Vec<DVec3> = nodes
-            .iter()
-            .map(|x| om.cross(x.normalize()) * (3.0 * MU))
-            .collect();
+        let exact_t = s.translating_traction(u);
+        let exact_r = s.rotating_traction(om);
         let solved_t = s.traction_for(&vec![u; nodes.len()])?;
         let solved_r = s.traction_for(&nodes.iter().map(|x| om.cross(*x)).collect::<Vec<_>>())?;
-        let mut pts = Vec::new();
-        for site in Site::ALL {
-            let (n, _) = s.site(site, near);
-            for h in HEIGHTS {
-                pts.push(n * (RS + h));
-            }
-        }
-        let err = |density: &[DVec3], exact: &dyn Fn(DVec3) -> DVec3, scale: f64| -> Vec<f64> {
-            let got = s.velocity_at(&eval, density, &pts);
-            let mut worst = vec![0.0f64; HEIGHTS.len()];
-            for (k, (g, p)) in got.iter().zip(&pts).enumerate() {
-                let e = (*g - exact(*p)).length() / scale;
-                worst[k % HEIGHTS.len()] = worst[k % HEIGHTS.len()].max(e);
-            }
-            worst
+        let err = |density: &[DVec3], exact: &dyn Fn(DVec3) -> DVec3, scale: f64| {
+            s.velocity_errors(&eval, density, exact, scale, near, &HEIGHTS)
         };
         let rows = [
             (

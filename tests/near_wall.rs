@@ -56,18 +56,16 @@ fn worst_error(
     exact: impl Fn(DVec3) -> DVec3,
     scale: f64,
 ) -> f64 {
-    let pts: Vec<DVec3> = Site::ALL
-        .iter()
-        .flat_map(|&site| {
-            let (n, _) = s.site(site, near());
-            HEIGHTS.map(|h| n * (RS + h))
-        })
-        .collect();
-    let got = s.velocity_at(&CpuEvaluator::default(), density, &pts);
-    got.iter()
-        .zip(&pts)
-        .map(|(g, p)| (*g - exact(*p)).length() / scale)
-        .fold(0.0, f64::max)
+    s.velocity_errors(
+        &CpuEvaluator::default(),
+        density,
+        exact,
+        scale,
+        near(),
+        &HEIGHTS,
+    )
+    .into_iter()
+    .fold(0.0, f64::max)
 }
 
 /// T1 errors (translation, rotation) of the exact tractions at a resolution.
@@ -75,15 +73,19 @@ fn t1(vertices: usize) -> (f64, f64) {
     let s = sphere(vertices);
     let u = DVec3::new(0.3, -0.5, 0.8).normalize();
     let om = DVec3::new(-0.6, 0.2, 0.75).normalize();
-    let tr: Vec<DVec3> = s.nodes().iter().map(|_| u * (1.5 * MU / RS)).collect();
-    let rot: Vec<DVec3> = s
-        .nodes()
-        .iter()
-        .map(|x| om.cross(x.normalize()) * (3.0 * MU))
-        .collect();
     (
-        worst_error(s, &tr, |x| translating_flow(x, u, RS), 1.0),
-        worst_error(s, &rot, |x| rotating_flow(x, om, RS), RS),
+        worst_error(
+            s,
+            &s.translating_traction(u),
+            |x| translating_flow(x, u, RS),
+            1.0,
+        ),
+        worst_error(
+            s,
+            &s.rotating_traction(om),
+            |x| rotating_flow(x, om, RS),
+            RS,
+        ),
     )
 }
 

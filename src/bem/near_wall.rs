@@ -139,6 +139,47 @@ impl FixedSphere {
         out
     }
 
+    /// T1's exact nodal tractions: of the sphere translating with U (3μU/2a, uniform) and
+    /// rotating with Ω (3μ Ω × n̂), the traction it exerts on the fluid.
+    pub fn translating_traction(&self, u: DVec3) -> Vec<DVec3> {
+        vec![u * (1.5 * self.viscosity / self.radius); self.nodes().len()]
+    }
+
+    pub fn rotating_traction(&self, omega: DVec3) -> Vec<DVec3> {
+        self.nodes()
+            .iter()
+            .map(|x| omega.cross(x.normalize()) * (3.0 * self.viscosity))
+            .collect()
+    }
+
+    /// T1/T2: the worst error, over the three sites of the element nearest `near`, of the
+    /// single layer of `density` against `exact`, relative to `scale`, at each of `heights`
+    /// above the surface.
+    pub fn velocity_errors(
+        &self,
+        eval: &dyn Evaluator,
+        density: &[DVec3],
+        exact: impl Fn(DVec3) -> DVec3,
+        scale: f64,
+        near: DVec3,
+        heights: &[f64],
+    ) -> Vec<f64> {
+        let pts: Vec<DVec3> = Site::ALL
+            .iter()
+            .flat_map(|&site| {
+                let (n, _) = self.site(site, near);
+                heights.iter().map(move |h| n * (self.radius + h))
+            })
+            .collect();
+        let got = self.velocity_at(eval, density, &pts);
+        let mut worst = vec![0.0f64; heights.len()];
+        for (k, (g, p)) in got.iter().zip(&pts).enumerate() {
+            let e = (*g - exact(*p)).length() / scale;
+            worst[k % heights.len()] = worst[k % heights.len()].max(e);
+        }
+        worst
+    }
+
     /// ∮ g dS and ∮ x × g dS of a nodal traction.
     pub fn force_torque(&self, density: &[DVec3]) -> (DVec3, DVec3) {
         let mut f = DVec3::ZERO;
