@@ -10,6 +10,7 @@ pub mod bem;
 pub mod config;
 pub mod error;
 pub mod files;
+pub mod flow;
 pub mod kernel;
 pub mod mesh;
 pub mod network;

@@ -424,7 +424,9 @@ fn checkpoint(sim: &Simulation, d: &mut Driver) -> Result<()> {
 }
 
 /// VTK files of swimmer and network for the state `y` at `t` (the latest solution must be
-/// the one at that state: it gives the tractions).
+/// the one at that state: it gives the tractions, the node velocities and f_A), with every
+/// force in the fluid: the tractions (swimmer), g + f_R and f_A (network), and the rigid
+/// motion (`vtk/instant_NNNNN.json`).
 fn snapshot(sim: &Simulation, d: &mut Driver, t: f64, y: &[f64]) -> Result<()> {
     let state = sim.dynamics.layout.view(y);
     let (_, rf) = state.orientations();
@@ -434,7 +436,8 @@ fn snapshot(sim: &Simulation, d: &mut Driver, t: f64, y: &[f64]) -> Result<()> {
         elements: model.surface.mesh.elements.clone(),
         ..Default::default()
     };
-    let traction: Vec<DVec3> = sim.dynamics.last.traction.iter().map(|&f| rf * f).collect();
+    let last = &sim.dynamics.last;
+    let traction: Vec<DVec3> = last.traction.iter().map(|&f| rf * f).collect();
     let mut swimmer = vtk::swimmer_grid(&mesh, model.n_body_elements);
     if traction.len() == mesh.nodes.len() {
         swimmer.point_data.push(Field::Vector("traction", traction));
@@ -442,8 +445,42 @@ fn snapshot(sim: &Simulation, d: &mut Driver, t: f64, y: &[f64]) -> Result<()> {
     let net = &sim.dynamics.network;
     let mut pos = Vec::with_capacity(net.node_count());
     state.nodes_into(&mut pos);
-    let network = crate::network::vtk::grid(net, &pos, state.rest_lengths());
-    d.snapshots.write(d.run.path(), t, &swimmer, &network)
+    let mut network = crate::network::vtk::grid(net, &pos, state.rest_lengths());
+    if net.node_count() > 0 {
+        let mut repulsion = sim.dynamics.repulsion;
+        repulsion.centre = state.centre();
+        let (mut links, mut rep, mut force) = (Vec::new(), Vec::new(), Vec::new());
+        net.known_forces(
+            &pos,
+            state.rest_lengths(),
+            &repulsion,
+            &mut links,
+            &mut rep,
+            &mut force,
+        );
+        let mut anchor = vec![DVec3::ZERO; net.node_count()];
+        for (&a, &f) in sim.dynamics.system.anchors.iter().zip(&last.anchor_force) {
+            anchor[a] = f;
+        }
+        let mut velocity = last.node_velocity.clone();
+        velocity.resize(net.node_count(), DVec3::ZERO);
+        network.point_data.push(Field::Vector("velocity", velocity));
+        network.point_data.push(Field::Vector("force", force));
+        network
+            .point_data
+            .push(Field::Vector("anchor_force", anchor));
+    }
+    let rows = rf.transpose().to_cols_array_2d();
+    let instant = crate::output::snapshots::SnapshotInstant {
+        t,
+        centre: state.centre().to_array(),
+        rotation: rows,
+        velocity: last.velocity.to_array(),
+        body_rate: last.body_rate.to_array(),
+        motor_rate: last.motor_rate,
+    };
+    d.snapshots
+        .write(d.run.path(), t, &swimmer, &network, &instant)
 }
 
 fn write_summary(

@@ -13,6 +13,7 @@ macro_rules! outln {
 
 pub mod bench;
 pub mod collect;
+pub mod flow;
 pub mod info;
 pub mod mesh;
 pub mod network;
@@ -57,6 +58,9 @@ pub enum Command {
     Collect(collect::Args),
     /// Figures (PNG and SVG) of a run, of several runs, or of a sweep.
     Plot(plot::Args),
+    /// The fluid's velocity on a plane or in a box at a snapshot of a saved run (VTK image
+    /// data and a PNG).
+    Flow(flow::Args),
     /// Time the right-hand side (fast and brute-force paths) and project a whole run.
     Bench(bench::Args),
 }
@@ -74,6 +78,7 @@ pub fn run(cli: Cli) -> swimnet::Result<()> {
         Some(Command::Collect(a)) => collect::run(a),
         Some(Command::Plot(a)) => plot::run(a),
         Some(Command::Info(a)) => info::run(a),
+        Some(Command::Flow(a)) => flow::run(a),
         None => run::demo(),
     }
 }

@@ -1,6 +1,9 @@
 //! Snapshots for ParaView: `vtk/swimmer_NNNNN.vtu` and `vtk/network_NNNNN.vtu` at chosen times,
 //! indexed by `swimmer.pvd` and `network.pvd` (collections with the time of each file), which
-//! are rewritten (atomically) after every snapshot.
+//! are rewritten (atomically) after every snapshot; beside each pair `vtk/instant_NNNNN.json`,
+//! the swimmer's rigid motion at that instant ([`SnapshotInstant`]). With the tractions in the
+//! swimmer's file and the node forces in the network's, a snapshot holds every force in the
+//! fluid, so the flow anywhere can be made from it without a solve (`crate::flow`).
 
 use std::path::Path;
 
@@ -19,10 +22,19 @@ pub struct Snapshots {
 
 impl Snapshots {
     /// Write the snapshot at `t` of swimmer and network into `dir` and index it.
-    pub fn write(&mut self, dir: &Path, t: f64, swimmer: &Grid, network: &Grid) -> Result<()> {
+    pub fn write(
+        &mut self,
+        dir: &Path,
+        t: f64,
+        swimmer: &Grid,
+        network: &Grid,
+        instant: &SnapshotInstant,
+    ) -> Result<()> {
         let id = format!("{:05}", self.list.len());
         swimmer.write_vtu(&dir.join(Self::file(SERIES[0], &id)))?;
         network.write_vtu(&dir.join(Self::file(SERIES[1], &id)))?;
+        let json = serde_json::to_string_pretty(instant).expect("plain numbers serialize");
+        write_atomic(&dir.join(Self::instant_file(&id)), json.as_bytes())?;
         self.list.push((t, id));
         for prefix in SERIES {
             write_atomic(
@@ -36,6 +48,11 @@ impl Snapshots {
     /// The file of one snapshot, relative to the run folder.
     pub fn file(prefix: &str, id: &str) -> String {
         format!("vtk/{prefix}_{id}.vtu")
+    }
+
+    /// The swimmer's motion at one snapshot, relative to the run folder.
+    pub fn instant_file(id: &str) -> String {
+        format!("vtk/instant_{id}.json")
     }
 
     /// The collection file of one series.
@@ -90,6 +107,55 @@ impl Snapshots {
             list.push((t, id.to_string()));
         }
         Ok(Snapshots { list })
+    }
+}
+
+/// The swimmer's placement and rigid motion at a snapshot (lab frame): what, with the
+/// snapshot's tractions and node forces, gives the flow at any point.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SnapshotInstant {
+    /// s.
+    pub t: f64,
+    /// X, the body centre, μm.
+    pub centre: [f64; 3],
+    /// R_F (swimmer frame → lab), row by row: a swimmer node p (in the frame the body and the
+    /// flagellum share, SPEC §7) is at X + R_F p.
+    pub rotation: [[f64; 3]; 3],
+    /// U, μm/s.
+    pub velocity: [f64; 3],
+    /// Ω_B, 1/s.
+    pub body_rate: [f64; 3],
+    /// Ω_F, 1/s (about the swimmer's axis).
+    pub motor_rate: f64,
+}
+
+impl SnapshotInstant {
+    /// R_F.
+    pub fn rotation(&self) -> glam::DMat3 {
+        glam::DMat3::from_cols_array_2d(&self.rotation).transpose()
+    }
+
+    /// The instant of snapshot `id` of the run in `dir`; a clear error for a run made before
+    /// snapshots kept it.
+    pub fn read(dir: &Path, id: &str) -> Result<Self> {
+        let path = dir.join(Snapshots::instant_file(id));
+        if !path.exists() {
+            return Err(Error::invalid(
+                "run directory",
+                format!(
+                    "{}: snapshot {id} has no {} (the run was made by a swimnet older than \
+                     the flow's inputs in its snapshots; run it again to have them)",
+                    dir.display(),
+                    Snapshots::instant_file(id)
+                ),
+            ));
+        }
+        let text = io(&path, std::fs::read_to_string(&path))?;
+        serde_json::from_str(&text).map_err(|e| Error::Config {
+            file: path.display().to_string(),
+            message: e.to_string(),
+        })
     }
 }
 

@@ -10,6 +10,7 @@
 
 pub mod compare;
 pub mod draw;
+pub mod flow;
 pub mod run;
 pub mod sweep;
 
