@@ -1207,3 +1207,67 @@ fn sphere_images_on_the_gpu_match_the_cpu() {
         .to_string();
     assert!(e.contains("network_forces") && e.contains("sphere"), "{e}");
 }
+
+/// `swimnet flow`'s field (a plane through a contact with the sphere's reflections, every
+/// part of the sum) on the device against the CPU.
+#[test]
+fn the_flow_of_a_snapshot_on_the_gpu_matches_the_cpu() {
+    let Some(g) = gpu(Precision::F64) else { return };
+    let d = common::tempdir();
+    let cfg = d.path().join("case.toml");
+    std::fs::write(
+        &cfg,
+        r#"
+[mesh]
+body_vertices = 30
+flagellum_around = 4
+flagellum_along = 16
+
+[network]
+nodes = [2, 5, 5]
+viscosity = 1.0
+
+[network.contact]
+body_flow = "sphere"
+
+[run]
+t_end = 0.003
+output_interval = 0.003
+vtk_interval = 0.003
+backend = "cpu"
+"#,
+    )
+    .unwrap();
+    let dir = d.path().join("run");
+    common::ok(&common::swimnet(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "-q",
+    ]));
+    let run = swimnet::output::RunDir::open(&dir).unwrap();
+    let (t, id) = run.snapshots().unwrap().list.last().unwrap().clone();
+    let s = swimnet::flow::SavedInstant::read(&run, t, &id).unwrap();
+    let model = swimnet::flow::FlowModel::new(&run.config().unwrap()).unwrap();
+    let region = swimnet::flow::Region::Plane {
+        axis: 1,
+        value: s.centre().y,
+    };
+    let grid = swimnet::flow::grid(&s, &region, Some(&[48, 32])).unwrap();
+    let pts = grid.points();
+    let cpu = model
+        .velocities(&CpuEvaluator::default(), &s, &pts, true)
+        .unwrap();
+    let dev = model.velocities(&g, &s, &pts, true).unwrap();
+    assert_eq!(cpu.fluid, dev.fluid);
+    for (name, a, b) in [
+        ("total", &dev.total, &cpu.total),
+        ("swimmer", &dev.swimmer, &cpu.swimmer),
+        ("network", &dev.network, &cpu.network),
+        ("anchors", &dev.anchors, &cpu.anchors),
+    ] {
+        let e = worst(a, b);
+        assert!(e <= 1e-12, "{name}: {e:.3e}");
+    }
+}

@@ -291,3 +291,110 @@ fn runs_are_compared_and_a_sweep_is_plotted_from_its_summaries() {
         .to_string();
     assert!(e.contains("bad.csv") && e.contains("id"), "{e}");
 }
+
+/// A GIF's frames: (count, logical width, height, each frame's delay in 1/100 s).
+fn gif_info(path: &Path) -> (usize, u16, u16, Vec<u16>) {
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::Indexed);
+    let mut d = opts.read_info(fs::File::open(path).unwrap()).unwrap();
+    let (w, h) = (d.width(), d.height());
+    let mut delays = Vec::new();
+    while let Some(f) = d.read_next_frame().unwrap() {
+        assert_eq!((f.width, f.height), (w, h), "every frame fills the picture");
+        let distinct = f
+            .buffer
+            .iter()
+            .collect::<std::collections::BTreeSet<_>>()
+            .len();
+        assert!(distinct > 3, "a frame is drawn, not blank");
+        delays.push(f.delay);
+    }
+    (delays.len(), w, h, delays)
+}
+
+#[test]
+fn a_run_is_animated_one_frame_per_snapshot_and_bad_arguments_are_refused() {
+    let d = common::tempdir();
+    let cfg = d.path().join("case.toml");
+    fs::write(&cfg, BASE).unwrap();
+    let dir = d.path().join("run");
+    ok(&swimnet(&[
+        "run",
+        cfg.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+        "-q",
+    ]));
+    let r = dir.to_str().unwrap();
+    let snaps = fs::read_dir(dir.join("vtk"))
+        .unwrap()
+        .filter(|e| {
+            let name = e.as_ref().unwrap().file_name();
+            name.to_string_lossy().starts_with("swimmer_")
+        })
+        .count();
+    assert_eq!(snaps, 4, "t = 0, 0.01, 0.02, 0.03");
+    let gif = d.path().join("a.gif");
+    let frames = d.path().join("frames");
+    let files = ok(&swimnet(&[
+        "animate",
+        r,
+        "--out",
+        gif.to_str().unwrap(),
+        "--views",
+        "side,front,3d",
+        "--fps",
+        "5",
+        "--width",
+        "800",
+        "--frames",
+        frames.to_str().unwrap(),
+        "--no-mp4",
+        "-q",
+    ]));
+    assert_eq!(files.trim(), gif.to_str().unwrap());
+    let (n, w, h, delays) = gif_info(&gif);
+    assert_eq!(n, snaps);
+    assert_eq!(w, 800);
+    assert!(h > 300);
+    assert!(delays.iter().all(|&x| x == 20), "5 fps: {delays:?}");
+    for id in 0..snaps {
+        let (pw, ph, varied) = png_info(&frames.join(format!("frame_{id:05}.png")));
+        assert_eq!((pw, ph), (w as u32, h as u32));
+        assert!(varied);
+    }
+    // A range: the snapshots in it.
+    ok(&swimnet(&[
+        "animate",
+        r,
+        "--out",
+        gif.to_str().unwrap(),
+        "--from",
+        "0.01",
+        "--to",
+        "0.02",
+        "--no-mp4",
+        "-q",
+    ]));
+    assert_eq!(gif_info(&gif).0, 2);
+
+    let bad = |args: &[&str], want: &[&str]| {
+        let mut all = vec!["animate", r];
+        all.extend_from_slice(args);
+        let out = swimnet(&all);
+        assert!(!out.status.success(), "{all:?} should fail");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(!e.contains("panicked"), "{e}");
+        for w in want {
+            assert!(e.contains(w), "{all:?}: {e}");
+        }
+    };
+    bad(&["--fps", "0"], &["--fps"]);
+    bad(&["--views", "top"], &["--views", "side, front or 3d"]);
+    bad(&["--from", "5"], &["--from", "outside the run's snapshots"]);
+    bad(&["--from", "0.02", "--to", "0.01"], &["--from", "after"]);
+    bad(&["--out", "x.png"], &["--out", ".gif"]);
+    bad(&["--width", "10"], &["--width"]);
+    let e = swimnet(&["animate", d.path().to_str().unwrap()]);
+    assert!(!e.status.success());
+}

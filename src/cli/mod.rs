@@ -11,6 +11,7 @@ macro_rules! outln {
     }};
 }
 
+pub mod animate;
 pub mod bench;
 pub mod collect;
 pub mod flow;
@@ -58,6 +59,8 @@ pub enum Command {
     Collect(collect::Args),
     /// Figures (PNG and SVG) of a run, of several runs, or of a sweep.
     Plot(plot::Args),
+    /// An animated GIF (and MP4 where ffmpeg is found) of a run's snapshots.
+    Animate(animate::Args),
     /// The fluid's velocity on a plane or in a box at a snapshot of a saved run (VTK image
     /// data and a PNG).
     Flow(flow::Args),
@@ -79,6 +82,7 @@ pub fn run(cli: Cli) -> swimnet::Result<()> {
         Some(Command::Plot(a)) => plot::run(a),
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Flow(a)) => flow::run(a),
+        Some(Command::Animate(a)) => animate::run(a),
         None => run::demo(),
     }
 }

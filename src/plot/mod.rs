@@ -8,6 +8,7 @@
 //! run.rs: one run's time series and its side/front views; compare.rs: several runs; sweep.rs:
 //! a sweep's summary table against E.
 
+pub mod animate;
 pub mod compare;
 pub mod draw;
 pub mod flow;

@@ -190,7 +190,7 @@ pub fn pick_snapshots(snaps: &Snapshots, times: Option<&[f64]>) -> Result<Vec<(f
 
 /// A stretch as a colour: blue compressed, grey at rest length, red stretched (saturating at
 /// ±25 %).
-fn stretch_colour(s: f64) -> RGBColor {
+pub(crate) fn stretch_colour(s: f64) -> RGBColor {
     let t = ((s - 1.0) / 0.25).clamp(-1.0, 1.0);
     let mix = |a: u8, b: u8, f: f64| (a as f64 + (b as f64 - a as f64) * f).round() as u8;
     let grey = (150u8, 150u8, 150u8);
@@ -336,7 +336,7 @@ fn draw_views<DB: DrawingBackend>(
         draw_projection(
             &left,
             s,
-            (0, 2),
+            &Projection::SIDE,
             lo,
             hi,
             &format!("t = {:.3} s, side (x–z)", s.t),
@@ -344,7 +344,7 @@ fn draw_views<DB: DrawingBackend>(
         draw_projection(
             &right,
             s,
-            (1, 2),
+            &Projection::FRONT,
             lo,
             hi,
             &format!("t = {:.3} s, front (y–z)", s.t),
@@ -353,42 +353,137 @@ fn draw_views<DB: DrawingBackend>(
     Ok(())
 }
 
-/// One view: the network's links and the swimmer's triangles projected on axes `ax`.
+/// A view: an orthographic projection onto `right` and `up`, seen from `toward_viewer`
+/// (orthonormal, lab frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Projection {
+    pub right: glam::DVec3,
+    pub up: glam::DVec3,
+    pub toward_viewer: glam::DVec3,
+    /// Axis labels (None: a 3-d view, drawn without axes).
+    pub labels: Option<(&'static str, &'static str)>,
+}
+
+impl Projection {
+    /// Side (x–z), seen from −y (looking along +y).
+    pub const SIDE: Projection = Projection {
+        right: glam::DVec3::X,
+        up: glam::DVec3::Z,
+        toward_viewer: glam::DVec3::NEG_Y,
+        labels: Some(("x (μm)", "z (μm)")),
+    };
+    /// Front (y–z), seen from ahead of the swimmer (+x, looking along −x).
+    pub const FRONT: Projection = Projection {
+        right: glam::DVec3::Y,
+        up: glam::DVec3::Z,
+        toward_viewer: glam::DVec3::X,
+        labels: Some(("y (μm)", "z (μm)")),
+    };
+
+    /// An oblique 3-d view from `from` (a direction toward the viewer), z up.
+    pub fn oblique(from: glam::DVec3) -> Projection {
+        let v = from.normalize();
+        let forward = -v;
+        let right = forward.cross(glam::DVec3::Z).normalize();
+        let up = right.cross(forward);
+        Projection {
+            right,
+            up,
+            toward_viewer: v,
+            labels: None,
+        }
+    }
+
+    pub fn project(&self, p: glam::DVec3) -> (f64, f64) {
+        (p.dot(self.right), p.dot(self.up))
+    }
+
+    /// The projected extent of the box lo…hi: (a0, a1, b0, b1).
+    pub fn extent(&self, lo: glam::DVec3, hi: glam::DVec3) -> (f64, f64, f64, f64) {
+        let mut e = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for k in 0..8 {
+            let c = glam::DVec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            );
+            let (a, b) = self.project(c);
+            e = (e.0.min(a), e.1.max(a), e.2.min(b), e.3.max(b));
+        }
+        e
+    }
+}
+
+/// One view: the network's links and the swimmer's triangles projected by `view`, in the
+/// frame of the box lo…hi.
 fn draw_projection<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     s: &Snapshot,
-    ax: (usize, usize),
+    view: &Projection,
     lo: glam::DVec3,
     hi: glam::DVec3,
     caption: &str,
 ) -> DrawResult<DB> {
+    draw_view(
+        area,
+        &s.swimmer,
+        &s.network,
+        &s.initial,
+        view,
+        (lo, hi),
+        caption,
+    )
+}
+
+/// One view of a snapshot's swimmer and network (destroyed links dashed where they were in
+/// `initial`), in the frame of the box `frame`.
+pub(crate) fn draw_view<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    swimmer: &VtuData,
+    net: &VtuData,
+    initial: &[glam::DVec3],
+    view: &Projection,
+    frame: (glam::DVec3, glam::DVec3),
+    caption: &str,
+) -> DrawResult<DB> {
     let (w, h) = area.dim_in_pixel();
+    let (lw, lh) = if view.labels.is_some() {
+        (60.0, 60.0)
+    } else {
+        (12.0, 30.0)
+    };
     // Equal scales: widen the shorter range to the area's aspect (label areas included).
-    let (pw, ph) = ((w as f64 - 60.0).max(10.0), (h as f64 - 60.0).max(10.0));
-    let (mut a0, mut a1, mut b0, mut b1) = (lo[ax.0], hi[ax.0], lo[ax.1], hi[ax.1]);
+    let (pw, ph) = ((w as f64 - lw).max(10.0), (h as f64 - lh).max(10.0));
+    let (mut a0, mut a1, mut b0, mut b1) = view.extent(frame.0, frame.1);
     let scale = ((a1 - a0) / pw).max((b1 - b0) / ph);
     let (ca, cb) = (0.5 * (a0 + a1), 0.5 * (b0 + b1));
     (a0, a1) = (ca - 0.5 * scale * pw, ca + 0.5 * scale * pw);
     (b0, b1) = (cb - 0.5 * scale * ph, cb + 0.5 * scale * ph);
-    let names = ["x (μm)", "y (μm)", "z (μm)"];
+    let labelled = view.labels.is_some();
     let mut chart = ChartBuilder::on(area)
         .caption(caption, (FAMILY, 13))
         .margin(4)
-        .x_label_area_size(30)
-        .y_label_area_size(34)
+        .x_label_area_size(if labelled { 30 } else { 0 })
+        .y_label_area_size(if labelled { 34 } else { 0 })
         .build_cartesian_2d(a0..a1, b0..b1)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc(names[ax.0])
-        .y_desc(names[ax.1])
-        .label_style((FAMILY, 11))
-        .axis_desc_style((FAMILY, 11))
-        .draw()?;
-    let net = &s.network;
+    if let Some((xl, yl)) = view.labels {
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(xl)
+            .y_desc(yl)
+            .label_style((FAMILY, 11))
+            .axis_desc_style((FAMILY, 11))
+            .draw()?;
+    }
     let intact = net.cell("intact").unwrap_or(&[]);
     let stretch = net.cell("stretch").unwrap_or(&[]);
-    let p2 = |p: glam::DVec3| (p[ax.0], p[ax.1]);
+    let p2 = |p: glam::DVec3| view.project(p);
     let dashed = RGBColor(230, 140, 30);
     // Intact links first, destroyed ones over them (dashed, where they were at t = 0).
     for pass_destroyed in [false, true] {
@@ -401,7 +496,7 @@ fn draw_projection<DB: DrawingBackend>(
                 continue;
             }
             if destroyed {
-                let at = |k: usize| s.initial.get(k).copied().unwrap_or(net.points[k]);
+                let at = |k: usize| initial.get(k).copied().unwrap_or(net.points[k]);
                 let pts = vec![p2(at(c[0])), p2(at(c[1]))];
                 chart.draw_series(std::iter::once(plotters::element::DashedPathElement::new(
                     pts,
@@ -416,31 +511,26 @@ fn draw_projection<DB: DrawingBackend>(
             }
         }
     }
-    let part = s.swimmer.cell("part").unwrap_or(&[]);
-    // Far triangles first: the front view looks along −x (from ahead of the swimmer), the
-    // side view along +y.
-    let depth_axis = 3 - ax.0 - ax.1;
-    let sign = if depth_axis == 0 { 1.0 } else { -1.0 };
+    let part = swimmer.cell("part").unwrap_or(&[]);
+    // Far triangles first.
     let depth = |c: &[usize]| {
-        sign * c[..3]
+        c[..3]
             .iter()
-            .map(|&k| s.swimmer.points[k][depth_axis])
+            .map(|&k| swimmer.points[k].dot(view.toward_viewer))
             .sum::<f64>()
     };
-    let mut order: Vec<usize> = (0..s.swimmer.cells.len())
-        .filter(|&e| {
-            s.swimmer.cells[e].0 == VTK_QUADRATIC_TRIANGLE && s.swimmer.cells[e].1.len() >= 3
-        })
+    let mut order: Vec<usize> = (0..swimmer.cells.len())
+        .filter(|&e| swimmer.cells[e].0 == VTK_QUADRATIC_TRIANGLE && swimmer.cells[e].1.len() >= 3)
         .collect();
-    order.sort_by(|&a, &b| depth(&s.swimmer.cells[a].1).total_cmp(&depth(&s.swimmer.cells[b].1)));
+    order.sort_by(|&a, &b| depth(&swimmer.cells[a].1).total_cmp(&depth(&swimmer.cells[b].1)));
     for e in order {
-        let c = &s.swimmer.cells[e].1;
+        let c = &swimmer.cells[e].1;
         let col = if part.get(e).copied().unwrap_or(0.0) == 0.0 {
             RGBColor(70, 70, 70)
         } else {
             RGBColor(40, 110, 60)
         };
-        let tri: Vec<(f64, f64)> = c[..3].iter().map(|&k| p2(s.swimmer.points[k])).collect();
+        let tri: Vec<(f64, f64)> = c[..3].iter().map(|&k| p2(swimmer.points[k])).collect();
         chart.draw_series(std::iter::once(Polygon::new(tri, col.filled())))?;
     }
     Ok(())
