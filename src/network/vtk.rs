@@ -1,6 +1,7 @@
 //! A network as a VTK grid of lines: point data `anchored`; cell data `strain`
 //! (|y_j − y_i|/ℓ − 1, against the current rest length), `stretch` (|y_j − y_i|/ℓ0),
-//! `intact`, `stiffness`.
+//! `intact`, `stiffness`. A run's snapshots add point data `velocity`, `force` (g + f_R, the
+//! known force each node exerts on the fluid) and `anchor_force` (f_A; zero at free nodes).
 
 use glam::DVec3;
 use std::path::Path;

@@ -10,7 +10,9 @@
 //! DIR/steps.csv        with `run.step_log`: one line per trial step of the integrator (steps.rs)
 //! DIR/summary.json       written at every checkpoint ("running") and at the end (summary.rs)
 //! DIR/checkpoint.bin     the latest checkpoint, atomic (checkpoint.rs)
-//! DIR/swimmer.pvd, DIR/network.pvd and DIR/vtk/*.vtu   snapshots for ParaView (snapshots.rs)
+//! DIR/swimmer.pvd, DIR/network.pvd and DIR/vtk/*.vtu   snapshots for ParaView (snapshots.rs):
+//!                        the swimmer with its tractions, the network with its node velocities,
+//!                        g + f_R and f_A; DIR/vtk/instant_*.json the rigid motion (the flow's inputs)
 //! DIR/run.log            what happened
 //! ```
 //!
