@@ -17,7 +17,7 @@
 //! there is the regularized boundary integral's interior, not fluid).
 
 use glam::DVec3;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::backend::Evaluator;
 use crate::bem::swimmer::SwimmerModel;
@@ -498,98 +498,9 @@ pub fn nearest_snapshot(run: &RunDir, t: f64) -> Result<(f64, String)> {
             ),
         ));
     }
-    let picked = crate::plot::run::pick_snapshots(&snaps, Some(&[t])).map_err(|e| match e {
+    let picked = snaps.pick(Some(&[t])).map_err(|e| match e {
         Error::Invalid { message, .. } => Error::invalid("--time", message),
         other => other,
     })?;
     Ok(picked[0].clone())
-}
-
-/// What `swimnet flow` wrote.
-#[derive(Clone, Debug)]
-pub struct FlowOutput {
-    pub t: f64,
-    pub id: String,
-    pub grid: FlowGrid,
-    pub parts: FlowParts,
-    pub files: Vec<PathBuf>,
-}
-
-/// How to make a flow field from a run.
-#[derive(Clone, Debug)]
-pub struct FlowRequest {
-    /// The snapshot nearest to this time, s.
-    pub time: f64,
-    /// None: the plane y = X_y through the body's centre.
-    pub region: Option<Region>,
-    /// Points per axis (see [`grid`]).
-    pub grid: Option<Vec<usize>>,
-    pub backend: crate::backend::BackendChoice,
-    /// Where the files go.
-    pub out: PathBuf,
-}
-
-/// The field of `req` from the run in `dir`: `flow_<id>_<region>.vti`, and for a plane a
-/// `.png` too, in `req.out`.
-pub fn flow(dir: &Path, req: &FlowRequest) -> Result<FlowOutput> {
-    let run = RunDir::open(dir)?;
-    let (t, id) = nearest_snapshot(&run, req.time)?;
-    let s = SavedInstant::read(&run, t, &id)?;
-    let cfg = run.config()?;
-    let model = FlowModel::new(&cfg)?;
-    model.check(
-        &s,
-        &run.file(&Snapshots::file("swimmer", &id))
-            .display()
-            .to_string(),
-    )?;
-    let region = req.region.clone().unwrap_or(Region::Plane {
-        axis: 1,
-        value: s.centre().y,
-    });
-    let g = grid(&s, &region, req.grid.as_deref())?;
-    let eval = crate::sim::evaluator(req.backend, cfg.config.run.precision, "--backend")?;
-    let parts = model.velocities(eval.as_ref(), &s, &g.points(), true)?;
-    std::fs::create_dir_all(&req.out).map_err(|e| Error::io(&req.out, e))?;
-    let tag = match region {
-        Region::Plane { axis, value } => format!("{}{value:.3}", AXES[axis]),
-        Region::Box { .. } => "box".into(),
-    };
-    let stem = format!("flow_{id}_{tag}");
-    let vti = req.out.join(format!("{stem}.vti"));
-    write_vti(&vti, &g, &parts)?;
-    let mut files = vec![vti];
-    if let Some(axis) = g.plane_axis {
-        let png = req.out.join(format!("{stem}.png"));
-        let free: Vec<usize> = (0..3).filter(|&a| a != axis).collect();
-        let span = |a: usize| g.spacing[a] * (g.dims[a] - 1) as f64;
-        let aspect = span(free[1]) / span(free[0]).max(1e-12);
-        let width = 1100u32;
-        let height = ((width as f64 - 150.0) * aspect + 110.0).clamp(300.0, 1400.0) as u32;
-        let run_name = dir
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let reading = if model.anchor_flow.reaches_free_nodes() {
-            ""
-        } else {
-            " (anchors' flow included; the run's free nodes did not feel it)"
-        };
-        let title = format!(
-            "{run_name}: |u| and in-plane u at t = {t:.3} s, {}{reading}",
-            match region {
-                Region::Plane { axis, value } => format!("{} = {value:.3} μm", AXES[axis]),
-                Region::Box { .. } => String::new(),
-            }
-        );
-        crate::plot::flow::plane_png(&png, (width, height), &s, &g, &parts, &title)?;
-        files.push(png);
-    }
-    Ok(FlowOutput {
-        t,
-        id,
-        grid: g,
-        parts,
-        files,
-    })
 }

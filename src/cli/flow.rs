@@ -5,7 +5,8 @@
 use std::path::PathBuf;
 
 use glam::DVec3;
-use swimnet::flow::{FlowRequest, Region};
+use swimnet::flow::Region;
+use swimnet::plot::flow::FlowRequest;
 use swimnet::Error;
 
 #[derive(clap::Args, Debug)]
@@ -86,7 +87,7 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         backend: a.backend,
         out: a.out.clone().unwrap_or_else(|| a.dir.join("flow")),
     };
-    let out = swimnet::flow::flow(&a.dir, &req)?;
+    let out = swimnet::plot::flow::flow(&a.dir, &req)?;
     let fluid: Vec<f64> = out
         .parts
         .total

@@ -50,6 +50,56 @@ impl Snapshots {
         format!("vtk/{prefix}_{id}.vtu")
     }
 
+    /// The snapshots nearest to `times` (each once), or four spread over the run. A time outside
+    /// the snapshots' span (beyond half a snapshot interval) is refused, naming the span.
+    pub fn pick(&self, times: Option<&[f64]>) -> Result<Vec<(f64, String)>> {
+        let list = &self.list;
+        if list.is_empty() {
+            return Ok(Vec::new());
+        }
+        if let Some(ts) = times {
+            let (first, last) = (list[0].0, list[list.len() - 1].0);
+            let slack = if list.len() > 1 {
+                0.5 * (last - first) / (list.len() - 1) as f64
+            } else {
+                0.0
+            } + 1e-9 * last.abs().max(1.0);
+            if let Some(t) = ts.iter().find(|&&t| t < first - slack || t > last + slack) {
+                return Err(Error::invalid(
+                    "--times",
+                    format!(
+                        "{t} s is outside the run's snapshots (t = {first} … {last} s, {} of them)",
+                        list.len()
+                    ),
+                ));
+            }
+        }
+        let mut picked: Vec<usize> = match times {
+            Some(ts) => ts
+                .iter()
+                .map(|&t| {
+                    (0..list.len())
+                        .min_by(|&a, &b| (list[a].0 - t).abs().total_cmp(&(list[b].0 - t).abs()))
+                        .expect("not empty")
+                })
+                .collect(),
+            None => {
+                let n = list.len().min(4);
+                (0..n)
+                    .map(|k| {
+                        if n == 1 {
+                            0
+                        } else {
+                            k * (list.len() - 1) / (n - 1)
+                        }
+                    })
+                    .collect()
+            }
+        };
+        picked.dedup();
+        Ok(picked.into_iter().map(|i| list[i].clone()).collect())
+    }
+
     /// The swimmer's motion at one snapshot, relative to the run folder.
     pub fn instant_file(id: &str) -> String {
         format!("vtk/instant_{id}.json")

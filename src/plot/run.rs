@@ -138,56 +138,6 @@ pub struct Views {
     pub stretch_range: (f64, f64),
 }
 
-/// The snapshots nearest to `times` (each once), or four spread over the run. A time outside
-/// the snapshots' span (beyond half a snapshot interval) is refused, naming the span.
-pub fn pick_snapshots(snaps: &Snapshots, times: Option<&[f64]>) -> Result<Vec<(f64, String)>> {
-    let list = &snaps.list;
-    if list.is_empty() {
-        return Ok(Vec::new());
-    }
-    if let Some(ts) = times {
-        let (first, last) = (list[0].0, list[list.len() - 1].0);
-        let slack = if list.len() > 1 {
-            0.5 * (last - first) / (list.len() - 1) as f64
-        } else {
-            0.0
-        } + 1e-9 * last.abs().max(1.0);
-        if let Some(t) = ts.iter().find(|&&t| t < first - slack || t > last + slack) {
-            return Err(Error::invalid(
-                "--times",
-                format!(
-                    "{t} s is outside the run's snapshots (t = {first} … {last} s, {} of them)",
-                    list.len()
-                ),
-            ));
-        }
-    }
-    let mut picked: Vec<usize> = match times {
-        Some(ts) => ts
-            .iter()
-            .map(|&t| {
-                (0..list.len())
-                    .min_by(|&a, &b| (list[a].0 - t).abs().total_cmp(&(list[b].0 - t).abs()))
-                    .expect("not empty")
-            })
-            .collect(),
-        None => {
-            let n = list.len().min(4);
-            (0..n)
-                .map(|k| {
-                    if n == 1 {
-                        0
-                    } else {
-                        k * (list.len() - 1) / (n - 1)
-                    }
-                })
-                .collect()
-        }
-    };
-    picked.dedup();
-    Ok(picked.into_iter().map(|i| list[i].clone()).collect())
-}
-
 /// A stretch as a colour: blue compressed, grey at rest length, red stretched (saturating at
 /// ±25 %).
 pub(crate) fn stretch_colour(s: f64) -> RGBColor {
@@ -559,7 +509,7 @@ pub fn plot_run(dir: &Path, out: &Path, opts: &RunPlotOptions) -> Result<Written
         w.figure(out, fig)?;
     }
     let snaps = run.snapshots()?;
-    let picked = pick_snapshots(&snaps, opts.times.as_deref())?;
+    let picked = snaps.pick(opts.times.as_deref())?;
     let (views, files) = views(&run, &picked, out, &title)?;
     w.views = views;
     w.files.extend(files);
