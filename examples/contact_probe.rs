@@ -26,8 +26,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use swimnet::config::{Config, LoadedConfig};
-use swimnet::ode::dopri5::STABILITY_BOUNDARY;
 use swimnet::ode::Rhs;
+use swimnet::ode::STABILITY_BOUNDARY;
 use swimnet::output::RunDir;
 use swimnet::sim::Simulation;
 use swimnet::sweep::grid::set_path;

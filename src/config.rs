@@ -636,43 +636,16 @@ impl Config {
             r.break_free_tolerance,
             "fraction",
         )?;
-        positive(f, "run.ode.rtol", r.ode.rtol, "relative tolerance")?;
-        if r.ode.rtol >= 1.0 {
-            return Err(Error::Config {
-                file: f.into(),
-                message: format!(
-                    "run.ode.rtol = {}: expected a relative tolerance below 1 (1e-6 … 1e-9 are the useful ones)",
-                    r.ode.rtol
-                ),
-            });
-        }
-        positive(f, "run.ode.atol", r.ode.atol, "absolute tolerance")?;
-        non_negative(f, "run.ode.h_max", r.ode.h_max, "time step in s")?;
-        positive(f, "run.ode.h_min", r.ode.h_min, "time step in s")?;
-        if r.ode.h_max > 0.0 && r.ode.h_min > r.ode.h_max {
-            return Err(Error::Config {
-                file: f.into(),
-                message: format!(
-                    "run.ode.h_min = {} is larger than run.ode.h_max = {}: expected h_min ≤ h_max (h_max = 0 means no limit)",
-                    r.ode.h_min, r.ode.h_max
-                ),
-            });
-        }
+        r.ode.validate("run.ode.").map_err(|m| Error::Config {
+            file: f.into(),
+            message: m,
+        })?;
         if r.output_interval > r.t_end {
             return Err(Error::Config {
                 file: f.into(),
                 message: format!(
                     "run.output_interval = {} s is longer than the run (run.t_end = {} s): the time series would hold only the row at t = 0",
                     r.output_interval, r.t_end
-                ),
-            });
-        }
-        let ss = r.ode.stability_safety;
-        if !(0.0..=1.0).contains(&ss) {
-            return Err(Error::Config {
-                file: f.into(),
-                message: format!(
-                    "run.ode.stability_safety = {ss}: expected a fraction in [0, 1] (0 turns the stability cap off)"
                 ),
             });
         }

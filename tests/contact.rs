@@ -11,7 +11,7 @@ use std::fs;
 use std::path::Path;
 use swimnet::network::dissolution::MeetingWork;
 use swimnet::network::{Links, Network};
-use swimnet::ode::{Dopri5, OdeOptions, Rhs};
+use swimnet::ode::{Integrator, OdeOptions, Rhs};
 
 const RS: f64 = 0.6204;
 
@@ -188,7 +188,7 @@ fn event_location_finds_the_time_a_segment_meets_the_sphere() {
     );
     for (radius, rtol) in [(0.9, 1e-6), (1.3, 1e-9), (1.9, 1e-12)] {
         let exact = (radius / 2.0f64).acos();
-        let mut ig = Dopri5::new(
+        let mut ig = Integrator::new(
             6,
             OdeOptions {
                 rtol,

@@ -1,18 +1,36 @@
-//! Adaptive time integration (SPEC §9).
+//! Adaptive time integration (SPEC §9), one operation per file:
+//!
+//! - options.rs: `run.ode` ([`OdeOptions`], [`OdeMethod`]) and its validation;
+//! - trace.rs: what the trace records of each trial step ([`StepRecord`], [`StepOutcome`]);
+//! - dopri5.rs: the Dormand–Prince 5(4) pair (tableau, trial step, continuous extension, ρ);
+//! - rosw.rs: the linearly implicit W-method ROS34PW2 (tableau, its trial step, the sparse
+//!   stiff Jacobian [`StiffJacobian`]);
+//! - controller.rs: the [`Integrator`] (choose the method, try, accept or reject; one
+//!   weighted error norm; PI control and the stability cap; the checkpointed state).
 //!
 //! **Choice:** the paper uses MATLAB's ode113 (variable-order Adams–Bashforth–Moulton). swimnet
 //! uses the explicit Dormand–Prince 5(4) pair with an embedded error estimate and FSAL instead:
 //! it is self-starting, so the restarts after dissolution events cost nothing special and
-//! need no history; its error control is the same mixed relative/absolute test; and the
-//! coupled problem is not stiff at the paper's parameters. Its cost (right-hand sides per
+//! need no history; its error control is the same mixed relative/absolute test. The problem is
+//! not stiff while the swimmer swims free; a node pressed on the body makes it locally stiff
+//! (an eigenvalue ≈ −10⁴ s⁻¹ with the paper's mesh), which the stability cap handles at
+//! 13–26 steps per motor rotation against 5.7 free, and with `body_flow = "sphere"` at 7.5
+//! (docs/results.md, "Steps"). The W-method (`method = "auto"`) halves the right-hand sides of
+//! a rotation in contact but gains nothing over a whole contact run at rtol 10⁻⁶ and costs
+//! 24 % more at full resolution: opt-in (docs/model.md). The cost (right-hand sides per
 //! flagellar rotation) is reported by `swimnet bench`. The integrator sits behind the small
-//! [`Rhs`] trait, so another method can be added beside it.
+//! [`Rhs`] trait.
 
+mod controller;
 pub mod dopri5;
+mod options;
 pub mod rosw;
+mod trace;
 
-pub use dopri5::{Dopri5, Dopri5State, OdeMethod, OdeOptions, StepOutcome, StepRecord};
+pub use controller::{Integrator, IntegratorState, MAX_INADMISSIBLE_TRIES, STABILITY_BOUNDARY};
+pub use options::{OdeMethod, OdeOptions};
 pub use rosw::StiffJacobian;
+pub use trace::{StepOutcome, StepRecord};
 
 /// A right-hand side dy/dt = f(t, y).
 pub trait Rhs {

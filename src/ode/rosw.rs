@@ -20,6 +20,9 @@
 //! λ = 10⁴, rtol 10⁻⁶: exact W, 0.1-s steps; 3 % off, 1-ms steps; 20 % off, no gain over
 //! dopri5). Hence exact diagonal entries and finite-difference columns, not models.
 
+use super::Rhs;
+use crate::error::Result;
+
 /// γ, the diagonal of the stage matrix.
 pub const GAMMA: f64 = 4.358_665_215_084_59e-1;
 /// α_ij (strictly lower triangular).
@@ -234,6 +237,88 @@ fn solve_small(m: &mut [f64], b: &mut [f64], p: usize) -> bool {
         b[c] = acc / m[c * p + c];
     }
     true
+}
+
+impl super::controller::Integrator {
+    /// One trial step of the W-method ROS34PW2 of size h from (t, y) with W = `self.jac`
+    /// (k₁ = f(t, y) on entry): the order-3 result in `y_new`, the error norm of the embedded
+    /// order-2 one. The stage increments K_i go to k₂…k₅, the stage state to `tmp`, f at it to
+    /// k₇, Σ γ_ij K_j to k₆. f(y_new) is not evaluated here (see [`Integrator::finish_stiff`]).
+    pub(super) fn trial_w(&mut self, rhs: &mut dyn Rhs, t: f64, y: &[f64], h: f64) -> Result<f64> {
+        let n = y.len();
+        let s = h * GAMMA;
+        for st in 0..4 {
+            if st > 0 {
+                for i in 0..n {
+                    let (mut a, mut g) = (0.0, 0.0);
+                    for j in 0..st {
+                        a += ALPHA[st][j] * self.k[1 + j][i];
+                        g += GAMMAS[st][j] * self.k[1 + j][i];
+                    }
+                    self.tmp[i] = y[i] + a;
+                    self.k[5][i] = g;
+                }
+                let (before, after) = self.k.split_at_mut(6);
+                rhs.eval(t + abscissa(st) * h, &self.tmp, &mut after[0])?;
+                self.state.evaluations += 1;
+                let (ks, sums) = before.split_at_mut(5);
+                let (f, ks) = (&after[0], &mut ks[1 + st]);
+                for i in 0..n {
+                    ks[i] = h * f[i];
+                }
+                self.jac.mul_add(h, &sums[0], ks);
+            } else {
+                let (f, rest) = self.k.split_at_mut(1);
+                for i in 0..n {
+                    rest[0][i] = h * f[0][i];
+                }
+            }
+            if !self.jac.solve(s, &mut self.k[1 + st]) {
+                self.worst = (0, 0.0, 0.0);
+                return Ok(f64::INFINITY);
+            }
+        }
+        // y_new and the local error estimate Σ (b_i − b̂_i) K_i (into `tmp`).
+        for i in 0..n {
+            let (mut acc, mut e) = (0.0, 0.0);
+            for j in 0..4 {
+                acc += B[j] * self.k[1 + j][i];
+                e += (B[j] - B_HAT[j]) * self.k[1 + j][i];
+            }
+            self.y_new[i] = y[i] + acc;
+            self.tmp[i] = e;
+        }
+        Ok(self.error_norm(y))
+    }
+
+    /// After an accepted W-method step: f(t_new, y_new) into k₇ (the next step's k₁ and the
+    /// end slope of the Hermite extension).
+    pub(super) fn finish_stiff(&mut self, rhs: &mut dyn Rhs, t_new: f64) -> Result<()> {
+        rhs.eval(t_new, &self.y_new, &mut self.k[6])?;
+        self.state.evaluations += 1;
+        Ok(())
+    }
+
+    /// A W-method step of fixed size h with the stiff Jacobian at (t, y): for order tests.
+    pub fn step_fixed_stiff(
+        &mut self,
+        rhs: &mut dyn Rhs,
+        t: &mut f64,
+        y: &mut [f64],
+        h: f64,
+    ) -> Result<f64> {
+        self.ensure_fsal(rhs, *t, y)?;
+        self.state.evaluations += rhs.stiff_jacobian(*t, y, &self.k[0], h, &mut self.jac)?;
+        let err = self.trial_w(rhs, *t, y, h)?;
+        self.finish_stiff(rhs, *t + h)?;
+        self.keep_dense(*t, y, h, true);
+        y.copy_from_slice(&self.y_new);
+        *t += h;
+        self.keep_fsal();
+        self.state.accepted += 1;
+        self.state.stiff_accepted += 1;
+        Ok(err)
+    }
 }
 
 #[cfg(test)]

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use super::fnv1a;
 use crate::error::{Error, Result};
-use crate::ode::Dopri5State;
+use crate::ode::IntegratorState;
 use crate::sim::metrics::MetricsState;
 
 const MAGIC: &[u8; 12] = b"SWIMNET-CKPT";
@@ -20,7 +20,7 @@ pub struct Checkpoint {
     pub config: String,
     pub t: f64,
     pub y: Vec<f64>,
-    pub ode: Dopri5State,
+    pub ode: IntegratorState,
     pub intact: Vec<bool>,
     pub anchor_force: Vec<[f64; 3]>,
     /// The previous tractions (swimmer frame), the coupling's predictor.

@@ -16,7 +16,7 @@ use crate::config::LoadedConfig;
 use crate::error::{Error, Result};
 use crate::network::repulsion::Repulsion;
 use crate::network::{Links, Network};
-use crate::ode::{Dopri5, Rhs};
+use crate::ode::{Integrator, Rhs};
 use crate::solve::{AnchorReach, CoupledSolution, CoupledSystem};
 use dynamics::{ContactLimits, Dynamics, Penetration, Work};
 use metrics::{MetricsSetup, MetricsState, NewtonianRef, Row, RowInput};
@@ -134,7 +134,7 @@ const DISSOLUTION_SAMPLES: usize = 4;
 pub struct Simulation {
     pub cfg: LoadedConfig,
     pub dynamics: Dynamics,
-    pub integrator: Dopri5,
+    pub integrator: Integrator,
     pub t: f64,
     pub y: Vec<f64>,
     pub reference: NewtonianRef,
@@ -305,7 +305,7 @@ impl Simulation {
             work: Work::default(),
         };
         Ok(Simulation {
-            integrator: Dopri5::new(layout.dim(), c.run.ode),
+            integrator: Integrator::new(layout.dim(), c.run.ode),
             cfg,
             dynamics,
             t: 0.0,
