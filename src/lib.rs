@@ -7,6 +7,7 @@
 
 pub mod backend;
 pub mod bem;
+pub mod bench;
 pub mod config;
 pub mod error;
 pub mod files;

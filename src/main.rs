@@ -1,5 +1,4 @@
 //! The swimnet command line. Parsing and error rendering only; the work is in the library.
-#![recursion_limit = "256"] // the bench report's serde_json::json! is deep
 
 mod cli;
 
