@@ -307,8 +307,13 @@ impl FlowModel {
 /// points per axis.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Region {
-    /// `axis` (0 x, 1 y, 2 z) = value; the plane's extent is the domain's in the other axes.
-    Plane { axis: usize, value: f64 },
+    /// `axis` (0 x, 1 y, 2 z) = value; the plane's extent is the domain's in the other axes,
+    /// or that of the box `within` (which must contain the plane).
+    Plane {
+        axis: usize,
+        value: f64,
+        within: Option<(DVec3, DVec3)>,
+    },
     /// Lower and upper corners.
     Box { lo: DVec3, hi: DVec3 },
 }
@@ -359,8 +364,35 @@ const AXES: [&str; 3] = ["x", "y", "z"];
 /// the domain, a box not inside it, or fewer than two points on an axis are refused, named.
 pub fn grid(s: &SavedInstant, region: &Region, grid: Option<&[usize]>) -> Result<FlowGrid> {
     let (dlo, dhi) = domain(s);
+    let checked_box = |lo: DVec3, hi: DVec3| -> Result<()> {
+        for a in 0..3 {
+            if lo[a].partial_cmp(&hi[a]) != Some(std::cmp::Ordering::Less) {
+                return Err(Error::invalid(
+                    "--box",
+                    format!(
+                        "{0} from {1} to {2}: expected {0}0 < {0}1",
+                        AXES[a], lo[a], hi[a]
+                    ),
+                ));
+            }
+        }
+        if lo.cmplt(dlo).any() || hi.cmpgt(dhi).any() {
+            return Err(Error::invalid(
+                "--box",
+                format!(
+                    "{lo} … {hi} reaches outside the domain at t = {} s ({dlo:.3} … {dhi:.3} μm: the network and the swimmer, widened)",
+                    s.t
+                ),
+            ));
+        }
+        Ok(())
+    };
     let (lo, hi, plane_axis) = match *region {
-        Region::Plane { axis, value } => {
+        Region::Plane {
+            axis,
+            value,
+            within,
+        } => {
             if !(value >= dlo[axis] && value <= dhi[axis]) {
                 return Err(Error::invalid(
                     "--plane",
@@ -371,31 +403,25 @@ pub fn grid(s: &SavedInstant, region: &Region, grid: Option<&[usize]>) -> Result
                 ));
             }
             let (mut lo, mut hi) = (dlo, dhi);
+            if let Some((blo, bhi)) = within {
+                checked_box(blo, bhi)?;
+                if value < blo[axis] || value > bhi[axis] {
+                    return Err(Error::invalid(
+                        "--plane",
+                        format!(
+                            "{}={value} is outside the --box ({} from {} to {} μm)",
+                            AXES[axis], AXES[axis], blo[axis], bhi[axis]
+                        ),
+                    ));
+                }
+                (lo, hi) = (blo, bhi);
+            }
             lo[axis] = value;
             hi[axis] = value;
             (lo, hi, Some(axis))
         }
         Region::Box { lo, hi } => {
-            for a in 0..3 {
-                if lo[a].partial_cmp(&hi[a]) != Some(std::cmp::Ordering::Less) {
-                    return Err(Error::invalid(
-                        "--box",
-                        format!(
-                            "{0} from {1} to {2}: expected {0}0 < {0}1",
-                            AXES[a], lo[a], hi[a]
-                        ),
-                    ));
-                }
-            }
-            if lo.cmplt(dlo).any() || hi.cmpgt(dhi).any() {
-                return Err(Error::invalid(
-                    "--box",
-                    format!(
-                        "{lo} … {hi} reaches outside the domain at t = {} s ({dlo:.3} … {dhi:.3} μm: the network and the swimmer, widened)",
-                        s.t
-                    ),
-                ));
-            }
+            checked_box(lo, hi)?;
             (lo, hi, None)
         }
     };

@@ -244,6 +244,38 @@ fn a_plane_is_written_as_vti_and_png_and_bad_arguments_are_refused() {
         "cpu",
     ]));
     assert_eq!(files.lines().count(), 1, "{files}");
+    // A plane within a box: the box's extent.
+    let files = ok(&swimnet(&[
+        "flow",
+        r,
+        "--time",
+        "0",
+        "--plane",
+        "y=0",
+        "--box=-2,2,-1,1,-1,1",
+        "--grid",
+        "9,5",
+        "--out",
+        o,
+        "--backend",
+        "cpu",
+    ]));
+    let vti = fs::read_to_string(files.lines().next().unwrap()).unwrap();
+    assert!(vti.contains("WholeExtent=\"0 8 0 0 0 4\""), "x by z");
+    assert!(vti.contains("Origin=\"-2.000000000000e0 0.000000000000e0 -1.000000000000e0\""));
+    let e = fails(&[
+        "flow",
+        r,
+        "--time",
+        "0",
+        "--plane",
+        "y=1.5",
+        "--box=-2,2,-1,1,-1,1",
+    ]);
+    assert!(
+        e.contains("--plane") && e.contains("outside the --box"),
+        "{e}"
+    );
 
     let e = fails(&["flow", r, "--time", "99"]);
     assert!(e.contains("--time") && e.contains("outside"), "{e}");

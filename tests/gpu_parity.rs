@@ -1253,6 +1253,7 @@ backend = "cpu"
     let region = swimnet::flow::Region::Plane {
         axis: 1,
         value: s.centre().y,
+        within: None,
     };
     let grid = swimnet::flow::grid(&s, &region, Some(&[48, 32])).unwrap();
     let pts = grid.points();

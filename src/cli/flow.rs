@@ -16,10 +16,11 @@ pub struct Args {
     /// The time, s (the nearest snapshot).
     #[arg(long)]
     pub time: f64,
-    /// A plane, e.g. y=0.5 or z=-1 (μm); default: y through the body's centre.
-    #[arg(long, value_name = "AXIS=VALUE", conflicts_with = "r#box")]
+    /// A plane, e.g. y=0.5 or z=-1 (μm); default: y through the body's centre. With --box,
+    /// the plane within the box.
+    #[arg(long, value_name = "AXIS=VALUE")]
     pub plane: Option<String>,
-    /// A box x0,x1,y0,y1,z0,z1 (μm), written as .vti only.
+    /// A box x0,x1,y0,y1,z0,z1 (μm), written as .vti only; with --plane, the plane's extent.
     #[arg(long = "box", value_delimiter = ',', value_name = "X0,X1,Y0,Y1,Z0,Z1")]
     pub r#box: Option<Vec<f64>>,
     /// Points per axis: NX,NY for a plane (its two axes in x, y, z order), NX,NY,NZ for a box
@@ -54,7 +55,11 @@ fn plane(text: &str) -> swimnet::Result<Region> {
     if !value.is_finite() {
         return Err(bad());
     }
-    Ok(Region::Plane { axis, value })
+    Ok(Region::Plane {
+        axis,
+        value,
+        within: None,
+    })
 }
 
 pub fn run(a: Args) -> swimnet::Result<()> {
@@ -64,20 +69,28 @@ pub fn run(a: Args) -> swimnet::Result<()> {
             format!("{}: expected a time ≥ 0 in s", a.time),
         ));
     }
-    let region = match (&a.plane, &a.r#box) {
-        (Some(p), _) => Some(plane(p)?),
-        (None, Some(b)) => {
+    let within = match &a.r#box {
+        Some(b) => {
             if b.len() != 6 || b.iter().any(|v| !v.is_finite()) {
                 return Err(Error::invalid(
                     "--box",
                     format!("{b:?}: expected six finite numbers x0,x1,y0,y1,z0,z1 (μm)"),
                 ));
             }
-            Some(Region::Box {
-                lo: DVec3::new(b[0], b[2], b[4]),
-                hi: DVec3::new(b[1], b[3], b[5]),
-            })
+            Some((DVec3::new(b[0], b[2], b[4]), DVec3::new(b[1], b[3], b[5])))
         }
+        None => None,
+    };
+    let region = match (&a.plane, within) {
+        (Some(p), within) => Some(match plane(p)? {
+            Region::Plane { axis, value, .. } => Region::Plane {
+                axis,
+                value,
+                within,
+            },
+            other => other,
+        }),
+        (None, Some((lo, hi))) => Some(Region::Box { lo, hi }),
         (None, None) => None,
     };
     let req = FlowRequest {

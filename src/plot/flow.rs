@@ -44,6 +44,37 @@ fn viridis(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
+/// The part of the segment p–q inside the rectangle (x0, x1, y0, y1) (Liang–Barsky), if any.
+fn clip(p: (f64, f64), q: (f64, f64), r: (f64, f64, f64, f64)) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (den, num) in [
+        (-dx, p.0 - r.0),
+        (dx, r.1 - p.0),
+        (-dy, p.1 - r.2),
+        (dy, r.3 - p.1),
+    ] {
+        if den == 0.0 {
+            if num < 0.0 {
+                return None;
+            }
+        } else {
+            let t = num / den;
+            if den < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+        }
+    }
+    (t0 <= t1).then(|| {
+        (
+            (p.0 + t0 * dx, p.1 + t0 * dy),
+            (p.0 + t1 * dx, p.1 + t1 * dy),
+        )
+    })
+}
+
 /// Draw the plane of `grid` (which must be a plane) as a PNG at `path`, `size` pixels.
 pub fn plane_png(
     path: &Path,
@@ -157,20 +188,25 @@ fn draw<DB: DrawingBackend>(
     let value = g.origin[normal];
     let near = |p: DVec3| (p[normal] - value).abs() <= slab;
     let p2 = |p: DVec3| (p[a], p[b]);
+    // Only what lies over the field: links clipped to it, nodes in it.
+    let over = (a0 - 0.5 * da, a1 + 0.5 * da, b0 - 0.5 * db, b1 + 0.5 * db);
     for &(i, j) in &s.links {
         let (p, q) = (s.positions[i], s.positions[j]);
         if near(p) && near(q) {
-            chart.draw_series(std::iter::once(PathElement::new(
-                vec![p2(p), p2(q)],
-                RGBColor(235, 235, 235).stroke_width(1),
-            )))?;
+            if let Some(seg) = clip(p2(p), p2(q), over) {
+                chart.draw_series(std::iter::once(PathElement::new(
+                    vec![seg.0, seg.1],
+                    RGBColor(235, 235, 235).stroke_width(1),
+                )))?;
+            }
         }
     }
+    let inside = |(x, y): (f64, f64)| x >= over.0 && x <= over.1 && y >= over.2 && y <= over.3;
     chart.draw_series(
         s.positions
             .iter()
             .enumerate()
-            .filter(|(_, p)| near(**p))
+            .filter(|(_, p)| near(**p) && inside(p2(**p)))
             .map(|(k, p)| {
                 let col = if s.anchored.get(k).copied().unwrap_or(false) {
                     RGBColor(230, 90, 30)
@@ -295,13 +331,14 @@ pub fn flow(dir: &Path, req: &FlowRequest) -> Result<FlowOutput> {
     let region = req.region.clone().unwrap_or(Region::Plane {
         axis: 1,
         value: s.centre().y,
+        within: None,
     });
     let g = grid(&s, &region, req.grid.as_deref())?;
     let eval = crate::sim::evaluator(req.backend, cfg.config.run.precision, "--backend")?;
     let parts = model.velocities(eval.as_ref(), &s, &g.points(), true)?;
     std::fs::create_dir_all(&req.out).map_err(|e| Error::io(&req.out, e))?;
     let tag = match region {
-        Region::Plane { axis, value } => format!("{}{value:.3}", ["x", "y", "z"][axis]),
+        Region::Plane { axis, value, .. } => format!("{}{value:.3}", ["x", "y", "z"][axis]),
         Region::Box { .. } => "box".into(),
     };
     let stem = format!("flow_{id}_{tag}");
@@ -327,7 +364,7 @@ pub fn flow(dir: &Path, req: &FlowRequest) -> Result<FlowOutput> {
         let title = format!(
             "{run_name}: |u| and in-plane u at t = {t:.3} s, {}{reading}",
             match region {
-                Region::Plane { axis, value } =>
+                Region::Plane { axis, value, .. } =>
                     format!("{} = {value:.3} μm", ["x", "y", "z"][axis]),
                 Region::Box { .. } => String::new(),
             }
