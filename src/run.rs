@@ -1,18 +1,16 @@
 //! The time loop of a run in its run folder (the folder and its files: `crate::output`).
 
-use glam::DVec3;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::config::{Config, LoadedConfig};
-use crate::error::{Error, Result};
-use crate::mesh::vtk::{self, Field};
-use crate::output::checkpoint::Checkpoint;
+use crate::error::Result;
+use crate::output::checkpoint::{Checkpoint, LoopMarks};
 use crate::output::progress::Progress;
 use crate::output::run_dir::{resolved_config, NewRunDir, RunLock, RunLog};
 use crate::output::snapshots::Snapshots;
 use crate::output::steps::StepLogWriter;
-use crate::output::summary::{Status, Summary};
+use crate::output::summary::{Since, Status, Summary};
 use crate::output::timeseries::TimeSeriesWriter;
 use crate::output::RunDir;
 use crate::sim::metrics::Row;
@@ -49,8 +47,7 @@ struct Driver {
     steps_at_start: u64,
     /// The evaluator's host↔device counters and the right-hand sides when this process
     /// began its loop (the summary's traffic per right-hand side is since then).
-    transfers_at_start: Option<crate::backend::gpu::Transfers>,
-    evaluations_at_start: u64,
+    since: Since,
 }
 
 /// Start a run of `cfg` in `dir`. Everything is set up (and every input checked) before the
@@ -79,26 +76,7 @@ pub fn start_locked(
         new.cached_reference(),
     )?;
     let (run, lock) = new.create(&text, &sim.reference, held)?;
-    let timeseries = TimeSeriesWriter::create(&run.timeseries_path())?;
-    let steps = step_log(&mut sim, &run, None)?;
-    let log = run.log(false)?;
-    let mut d = Driver {
-        run,
-        _lock: lock,
-        next_output: 0,
-        next_vtk: 0,
-        next_checkpoint: 1,
-        timeseries,
-        steps,
-        snapshots: Snapshots::default(),
-        log,
-        progress: Progress::new(opts.progress),
-        wall_offset: 0.0,
-        started: Instant::now(),
-        steps_at_start: 0,
-        transfers_at_start: sim.dynamics.eval.transfers(),
-        evaluations_at_start: sim.integrator.state.evaluations,
-    };
+    let mut d = Driver::new(&mut sim, run, lock, opts, Start::Fresh)?;
     d.log(&format!(
         "start: {} swimmer nodes, {} network nodes ({} anchors), {} links; backend {}; Newtonian speed {:.4} μm/s, motor {:.3} Hz, T_B {:.5} s",
         sim.dynamics.system.model.nodes().len(),
@@ -145,52 +123,69 @@ pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Re
         dir: dir.to_path_buf(),
     };
     let mut sim = Simulation::new(cfg, run.reference())?;
-    if ck.y.len() != sim.y.len() || ck.intact.len() != sim.dynamics.network.links.len() {
-        return Err(Error::invalid(
-            "checkpoint",
-            format!(
-                "{} does not match the network of its config",
-                ck_path.display()
-            ),
-        ));
-    }
-    sim.t = ck.t;
-    sim.y = ck.y;
-    sim.integrator.state = ck.ode;
-    sim.dynamics.network.links.intact = ck.intact;
-    sim.dynamics.warm.anchor_force = ck
-        .anchor_force
-        .iter()
-        .map(|a| DVec3::from_array(*a))
-        .collect();
-    sim.dynamics.warm.traction = ck.traction.iter().map(|a| DVec3::from_array(*a)).collect();
-    sim.metrics = ck.metrics;
-    let timeseries = TimeSeriesWriter::resume(&run.timeseries_path(), ck.timeseries_bytes)?;
-    let steps = step_log(&mut sim, &run, Some(ck.steps_bytes))?;
-    let log = run.log(true)?;
-    let mut d = Driver {
-        run,
-        _lock: lock,
-        next_output: ck.next_output,
-        next_vtk: ck.next_vtk,
-        next_checkpoint: ck.next_checkpoint,
-        timeseries,
-        steps,
-        snapshots: Snapshots { list: ck.snapshots },
-        log,
-        progress: Progress::new(opts.progress),
-        wall_offset: ck.wall_seconds,
-        started: Instant::now(),
-        steps_at_start: sim.integrator.state.accepted,
-        transfers_at_start: sim.dynamics.eval.transfers(),
-        evaluations_at_start: sim.integrator.state.evaluations,
-    };
+    sim.restore(&ck, &ck_path.display().to_string())?;
+    let mut d = Driver::new(&mut sim, run, lock, opts, Start::From(&ck))?;
     d.log(&format!("resume at t = {:.6e} s", sim.t));
     drive(&mut sim, &mut d, opts)?;
     Ok(dir.to_path_buf())
 }
 
+/// How a driver begins: a new run, or from a checkpoint (the simulation already restored).
+enum Start<'a> {
+    Fresh,
+    From(&'a Checkpoint),
+}
+
 impl Driver {
+    /// The loop's files opened (created, or cut back to the checkpoint's lengths) and its
+    /// marks set.
+    fn new(
+        sim: &mut Simulation,
+        run: RunDir,
+        lock: RunLock,
+        opts: &RunOptions,
+        start: Start,
+    ) -> Result<Self> {
+        let resumed = matches!(start, Start::From(_));
+        let (marks, timeseries, steps) = match start {
+            Start::Fresh => (
+                LoopMarks {
+                    next_checkpoint: 1,
+                    ..Default::default()
+                },
+                TimeSeriesWriter::create(&run.timeseries_path())?,
+                step_log(sim, &run, None)?,
+            ),
+            Start::From(ck) => (
+                ck.marks(),
+                TimeSeriesWriter::resume(&run.timeseries_path(), ck.timeseries_bytes)?,
+                step_log(sim, &run, Some(ck.steps_bytes))?,
+            ),
+        };
+        let log = run.log(resumed)?;
+        Ok(Driver {
+            run,
+            _lock: lock,
+            next_output: marks.next_output,
+            next_vtk: marks.next_vtk,
+            next_checkpoint: marks.next_checkpoint,
+            timeseries,
+            steps,
+            snapshots: Snapshots {
+                list: marks.snapshots,
+            },
+            log,
+            progress: Progress::new(opts.progress),
+            wall_offset: marks.wall_seconds,
+            started: Instant::now(),
+            steps_at_start: sim.integrator.state.accepted,
+            since: Since {
+                transfers: sim.dynamics.eval.transfers(),
+                evaluations: sim.integrator.state.evaluations,
+            },
+        })
+    }
+
     fn log(&mut self, line: &str) {
         let wall = self.wall();
         self.log.line(wall, line);
@@ -394,24 +389,18 @@ fn next_index(t: f64, interval: f64) -> u64 {
 }
 
 fn checkpoint(sim: &Simulation, d: &mut Driver) -> Result<()> {
-    let vec3s = |v: &[DVec3]| v.iter().map(|a| a.to_array()).collect();
-    let ck = Checkpoint {
-        config: sim.cfg.config.to_toml(),
-        t: sim.t,
-        y: sim.y.clone(),
-        ode: sim.integrator.state.clone(),
-        intact: sim.dynamics.network.links.intact.clone(),
-        anchor_force: vec3s(&sim.dynamics.warm.anchor_force),
-        traction: vec3s(&sim.dynamics.warm.traction),
-        metrics: sim.metrics.clone(),
-        next_output: d.next_output,
-        next_vtk: d.next_vtk,
-        next_checkpoint: d.next_checkpoint,
-        timeseries_bytes: d.timeseries.bytes(),
-        steps_bytes: d.steps.as_ref().map_or(0, |s| s.bytes()),
-        snapshots: d.snapshots.list.clone(),
-        wall_seconds: d.wall(),
-    };
+    let ck = Checkpoint::capture(
+        sim,
+        LoopMarks {
+            next_output: d.next_output,
+            next_vtk: d.next_vtk,
+            next_checkpoint: d.next_checkpoint,
+            timeseries_bytes: d.timeseries.bytes(),
+            steps_bytes: d.steps.as_ref().map_or(0, |s| s.bytes()),
+            snapshots: d.snapshots.list.clone(),
+            wall_seconds: d.wall(),
+        },
+    );
     // The time series must be on disk up to the length the checkpoint records.
     d.timeseries.sync()?;
     if let Some(s) = &mut d.steps {
@@ -423,64 +412,9 @@ fn checkpoint(sim: &Simulation, d: &mut Driver) -> Result<()> {
     Ok(())
 }
 
-/// VTK files of swimmer and network for the state `y` at `t` (the latest solution must be
-/// the one at that state: it gives the tractions, the node velocities and f_A), with every
-/// force in the fluid: the tractions (swimmer), g + f_R and f_A (network), and the rigid
-/// motion (`vtk/instant_NNNNN.json`).
+/// The snapshot of the state `y` at `t` (the latest solution must be the one there).
 fn snapshot(sim: &Simulation, d: &mut Driver, t: f64, y: &[f64]) -> Result<()> {
-    let state = sim.dynamics.layout.view(y);
-    let (_, rf) = state.orientations();
-    let model = &sim.dynamics.system.model;
-    let mesh = crate::mesh::Mesh {
-        nodes: sim.swimmer_nodes_lab_at(y),
-        elements: model.surface.mesh.elements.clone(),
-        ..Default::default()
-    };
-    let last = &sim.dynamics.last;
-    let traction: Vec<DVec3> = last.traction.iter().map(|&f| rf * f).collect();
-    let mut swimmer = vtk::swimmer_grid(&mesh, model.n_body_elements);
-    if traction.len() == mesh.nodes.len() {
-        swimmer.point_data.push(Field::Vector("traction", traction));
-    }
-    let net = &sim.dynamics.network;
-    let mut pos = Vec::with_capacity(net.node_count());
-    state.nodes_into(&mut pos);
-    let mut network = crate::network::vtk::grid(net, &pos, state.rest_lengths());
-    if net.node_count() > 0 {
-        let mut repulsion = sim.dynamics.repulsion;
-        repulsion.centre = state.centre();
-        let (mut links, mut rep, mut force) = (Vec::new(), Vec::new(), Vec::new());
-        net.known_forces(
-            &pos,
-            state.rest_lengths(),
-            &repulsion,
-            &mut links,
-            &mut rep,
-            &mut force,
-        );
-        let mut anchor = vec![DVec3::ZERO; net.node_count()];
-        for (&a, &f) in sim.dynamics.system.anchors.iter().zip(&last.anchor_force) {
-            anchor[a] = f;
-        }
-        let mut velocity = last.node_velocity.clone();
-        velocity.resize(net.node_count(), DVec3::ZERO);
-        network.point_data.push(Field::Vector("velocity", velocity));
-        network.point_data.push(Field::Vector("force", force));
-        network
-            .point_data
-            .push(Field::Vector("anchor_force", anchor));
-    }
-    let rows = rf.transpose().to_cols_array_2d();
-    let instant = crate::output::snapshots::SnapshotInstant {
-        t,
-        centre: state.centre().to_array(),
-        rotation: rows,
-        velocity: last.velocity.to_array(),
-        body_rate: last.body_rate.to_array(),
-        motor_rate: last.motor_rate,
-    };
-    d.snapshots
-        .write(d.run.path(), t, &swimmer, &network, &instant)
+    d.snapshots.take(d.run.path(), sim, t, y)
 }
 
 fn write_summary(
@@ -489,52 +423,5 @@ fn write_summary(
     status: Status,
     message: Option<&str>,
 ) -> Result<()> {
-    let m = &sim.metrics;
-    let st = &sim.integrator.state;
-    let rotations = sim.dynamics.layout.view(&sim.y).phase() / (2.0 * std::f64::consts::PI);
-    let finite = |v: f64| v.is_finite().then_some(v);
-    let per_rotation = |n: u64| (rotations > 0.0).then(|| n as f64 / rotations);
-    let host_device_per_rhs = crate::output::summary::HostDevice::per_rhs(
-        d.transfers_at_start,
-        sim.dynamics.eval.transfers(),
-        st.evaluations.saturating_sub(d.evaluations_at_start),
-    );
-    Summary {
-        status,
-        message: message.map(str::to_string),
-        t_s: sim.t,
-        t_end_s: sim.cfg.config.run.t_end,
-        backend: sim.dynamics.eval.name(),
-        anchor_flow: sim.cfg.config.network.anchor_flow,
-        precision: sim.dynamics.eval.precision().to_string(),
-        coupling_sweeps: sim.dynamics.system.sweeps_name().into(),
-        network_forces: sim.dynamics.network_forces_name().into(),
-        newtonian: sim.reference.clone(),
-        min_speed_norm: finite(m.min_speed_norm),
-        max_speed_norm: finite(m.max_speed_norm),
-        mean_speed_norm: m.mean_speed_norm(),
-        mean_pe_fn_um: m.mean_pe(),
-        means_until_s: m.last_layer_time.or(m.previous.map(|p| p.0)),
-        reached_last_layer_s: m.last_layer_time,
-        links_destroyed: sim.dynamics.network.destroyed_count(),
-        broke_free: m.break_free_time.is_some(),
-        break_free_time_s: m.break_free_time,
-        left_network_s: m.left_network_time,
-        steps_accepted: st.accepted,
-        steps_rejected: st.rejected,
-        steps_rejected_contact: st.rejected_inadmissible,
-        steps_stiff: st.stiff_accepted,
-        max_penetration_um: m.deepest_penetration,
-        max_penetration_depth_decays: m.deepest_penetration / sim.dynamics.repulsion.decay_length,
-        max_penetration_node: m.deepest_node,
-        max_penetration_time_s: m.deepest_time,
-        rhs_evaluations: st.evaluations,
-        motor_rotations: rotations,
-        steps_per_motor_rotation: per_rotation(st.accepted),
-        rhs_per_motor_rotation: per_rotation(st.evaluations),
-        rows: m.rows,
-        wall_seconds: d.wall(),
-        host_device_per_rhs,
-    }
-    .write(&d.run.summary_path())
+    Summary::of(sim, status, message, d.wall(), d.since).write(&d.run.summary_path())
 }

@@ -6,10 +6,13 @@
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
+use glam::DVec3;
+
 use super::fnv1a;
 use crate::error::{Error, Result};
 use crate::ode::IntegratorState;
 use crate::sim::metrics::MetricsState;
+use crate::sim::Simulation;
 
 const MAGIC: &[u8; 12] = b"SWIMNET-CKPT";
 const VERSION: u32 = 5;
@@ -39,7 +42,55 @@ pub struct Checkpoint {
     pub wall_seconds: f64,
 }
 
+/// Where the run loop stood: the run folder's part of a checkpoint.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoopMarks {
+    pub next_output: u64,
+    pub next_vtk: u64,
+    pub next_checkpoint: u64,
+    pub timeseries_bytes: u64,
+    pub steps_bytes: u64,
+    pub snapshots: Vec<(f64, String)>,
+    pub wall_seconds: f64,
+}
+
 impl Checkpoint {
+    /// The checkpoint of `sim` with the loop at `marks` (the simulation's part field by field
+    /// here, and restored by [`Simulation::restore`] below).
+    pub fn capture(sim: &Simulation, marks: LoopMarks) -> Self {
+        let vec3s = |v: &[DVec3]| v.iter().map(|a| a.to_array()).collect();
+        Checkpoint {
+            config: sim.cfg.config.to_toml(),
+            t: sim.t,
+            y: sim.y.clone(),
+            ode: sim.integrator.state.clone(),
+            intact: sim.dynamics.network.links.intact.clone(),
+            anchor_force: vec3s(&sim.dynamics.warm.anchor_force),
+            traction: vec3s(&sim.dynamics.warm.traction),
+            metrics: sim.metrics.clone(),
+            next_output: marks.next_output,
+            next_vtk: marks.next_vtk,
+            next_checkpoint: marks.next_checkpoint,
+            timeseries_bytes: marks.timeseries_bytes,
+            steps_bytes: marks.steps_bytes,
+            snapshots: marks.snapshots,
+            wall_seconds: marks.wall_seconds,
+        }
+    }
+
+    /// The loop's part.
+    pub fn marks(&self) -> LoopMarks {
+        LoopMarks {
+            next_output: self.next_output,
+            next_vtk: self.next_vtk,
+            next_checkpoint: self.next_checkpoint,
+            timeseries_bytes: self.timeseries_bytes,
+            steps_bytes: self.steps_bytes,
+            snapshots: self.snapshots.clone(),
+            wall_seconds: self.wall_seconds,
+        }
+    }
+
     pub fn to_bytes(&self) -> Vec<u8> {
         let payload = postcard::to_allocvec(self).expect("a checkpoint always serializes");
         let mut out = Vec::with_capacity(payload.len() + 32);
@@ -89,5 +140,27 @@ impl Checkpoint {
     pub fn read(path: &Path) -> Result<Self> {
         let b = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         Self::from_bytes(&b, &path.display().to_string())
+    }
+}
+
+impl Simulation {
+    /// Put the simulation where `ck` left it (built from `ck`'s config); a checkpoint whose
+    /// state does not fit the network is refused, naming `source`.
+    pub fn restore(&mut self, ck: &Checkpoint, source: &str) -> Result<()> {
+        if ck.y.len() != self.y.len() || ck.intact.len() != self.dynamics.network.links.len() {
+            return Err(Error::invalid(
+                "checkpoint",
+                format!("{source} does not match the network of its config"),
+            ));
+        }
+        let vec3s = |v: &[[f64; 3]]| v.iter().map(|a| DVec3::from_array(*a)).collect();
+        self.t = ck.t;
+        self.y.clone_from(&ck.y);
+        self.integrator.state = ck.ode.clone();
+        self.dynamics.network.links.intact.clone_from(&ck.intact);
+        self.dynamics.warm.anchor_force = vec3s(&ck.anchor_force);
+        self.dynamics.warm.traction = vec3s(&ck.traction);
+        self.metrics = ck.metrics.clone();
+        Ok(())
     }
 }

@@ -7,9 +7,12 @@
 
 use std::path::Path;
 
+use glam::DVec3;
+
 use super::{io, write_atomic};
 use crate::error::{Error, Result};
-use crate::mesh::vtk::Grid;
+use crate::mesh::vtk::{self, Field, Grid};
+use crate::sim::Simulation;
 
 /// The two series of snapshot files.
 const SERIES: [&str; 2] = ["swimmer", "network"];
@@ -43,6 +46,65 @@ impl Snapshots {
             )?;
         }
         Ok(())
+    }
+
+    /// The snapshot of `sim` at the state `y` at `t` into `dir` (the latest solution must be
+    /// the one at that state: it gives the tractions, the node velocities and f_A), with every
+    /// force in the fluid: the tractions (swimmer), g + f_R and f_A (network), and the rigid
+    /// motion (`vtk/instant_NNNNN.json`).
+    pub fn take(&mut self, dir: &Path, sim: &Simulation, t: f64, y: &[f64]) -> Result<()> {
+        let state = sim.dynamics.layout.view(y);
+        let (_, rf) = state.orientations();
+        let model = &sim.dynamics.system.model;
+        let mesh = crate::mesh::Mesh {
+            nodes: sim.swimmer_nodes_lab_at(y),
+            elements: model.surface.mesh.elements.clone(),
+            ..Default::default()
+        };
+        let last = &sim.dynamics.last;
+        let traction: Vec<DVec3> = last.traction.iter().map(|&f| rf * f).collect();
+        let mut swimmer = vtk::swimmer_grid(&mesh, model.n_body_elements);
+        if traction.len() == mesh.nodes.len() {
+            swimmer.point_data.push(Field::Vector("traction", traction));
+        }
+        let net = &sim.dynamics.network;
+        let mut pos = Vec::with_capacity(net.node_count());
+        state.nodes_into(&mut pos);
+        let mut network = crate::network::vtk::grid(net, &pos, state.rest_lengths());
+        if net.node_count() > 0 {
+            let mut repulsion = sim.dynamics.repulsion;
+            repulsion.centre = state.centre();
+            let (mut links, mut rep, mut force) = (Vec::new(), Vec::new(), Vec::new());
+            net.known_forces(
+                &pos,
+                state.rest_lengths(),
+                &repulsion,
+                &mut links,
+                &mut rep,
+                &mut force,
+            );
+            let mut anchor = vec![DVec3::ZERO; net.node_count()];
+            for (&a, &f) in sim.dynamics.system.anchors.iter().zip(&last.anchor_force) {
+                anchor[a] = f;
+            }
+            let mut velocity = last.node_velocity.clone();
+            velocity.resize(net.node_count(), DVec3::ZERO);
+            network.point_data.push(Field::Vector("velocity", velocity));
+            network.point_data.push(Field::Vector("force", force));
+            network
+                .point_data
+                .push(Field::Vector("anchor_force", anchor));
+        }
+        let rows = rf.transpose().to_cols_array_2d();
+        let instant = SnapshotInstant {
+            t,
+            centre: state.centre().to_array(),
+            rotation: rows,
+            velocity: last.velocity.to_array(),
+            body_rate: last.body_rate.to_array(),
+            motor_rate: last.motor_rate,
+        };
+        self.write(dir, t, &swimmer, &network, &instant)
     }
 
     /// The file of one snapshot, relative to the run folder.

@@ -8,6 +8,7 @@ use std::path::Path;
 use super::{io, write_atomic};
 use crate::error::{Error, Result};
 use crate::sim::metrics::NewtonianRef;
+use crate::sim::Simulation;
 use crate::solve::AnchorFlow;
 
 /// Where a run stands.
@@ -107,7 +108,73 @@ impl HostDevice {
     }
 }
 
+/// What this process's share of a run is counted from (a resumed run counts the host↔device
+/// traffic of its own right-hand sides).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Since {
+    pub transfers: Option<crate::backend::gpu::Transfers>,
+    pub evaluations: u64,
+}
+
 impl Summary {
+    /// The summary of `sim` as it stands.
+    pub fn of(
+        sim: &Simulation,
+        status: Status,
+        message: Option<&str>,
+        wall_seconds: f64,
+        since: Since,
+    ) -> Self {
+        let m = &sim.metrics;
+        let st = &sim.integrator.state;
+        let rotations = sim.dynamics.layout.view(&sim.y).phase() / (2.0 * std::f64::consts::PI);
+        let finite = |v: f64| v.is_finite().then_some(v);
+        let per_rotation = |n: u64| (rotations > 0.0).then(|| n as f64 / rotations);
+        let host_device_per_rhs = HostDevice::per_rhs(
+            since.transfers,
+            sim.dynamics.eval.transfers(),
+            st.evaluations.saturating_sub(since.evaluations),
+        );
+        Summary {
+            status,
+            message: message.map(str::to_string),
+            t_s: sim.t,
+            t_end_s: sim.cfg.config.run.t_end,
+            backend: sim.dynamics.eval.name(),
+            anchor_flow: sim.cfg.config.network.anchor_flow,
+            precision: sim.dynamics.eval.precision().to_string(),
+            coupling_sweeps: sim.dynamics.system.sweeps_name().into(),
+            network_forces: sim.dynamics.network_forces_name().into(),
+            newtonian: sim.reference.clone(),
+            min_speed_norm: finite(m.min_speed_norm),
+            max_speed_norm: finite(m.max_speed_norm),
+            mean_speed_norm: m.mean_speed_norm(),
+            mean_pe_fn_um: m.mean_pe(),
+            means_until_s: m.last_layer_time.or(m.previous.map(|p| p.0)),
+            reached_last_layer_s: m.last_layer_time,
+            links_destroyed: sim.dynamics.network.destroyed_count(),
+            broke_free: m.break_free_time.is_some(),
+            break_free_time_s: m.break_free_time,
+            left_network_s: m.left_network_time,
+            steps_accepted: st.accepted,
+            steps_rejected: st.rejected,
+            steps_rejected_contact: st.rejected_inadmissible,
+            steps_stiff: st.stiff_accepted,
+            max_penetration_um: m.deepest_penetration,
+            max_penetration_depth_decays: m.deepest_penetration
+                / sim.dynamics.repulsion.decay_length,
+            max_penetration_node: m.deepest_node,
+            max_penetration_time_s: m.deepest_time,
+            rhs_evaluations: st.evaluations,
+            motor_rotations: rotations,
+            steps_per_motor_rotation: per_rotation(st.accepted),
+            rhs_per_motor_rotation: per_rotation(st.evaluations),
+            rows: m.rows,
+            wall_seconds,
+            host_device_per_rhs,
+        }
+    }
+
     /// As written: pretty JSON, keys sorted.
     pub fn to_json(&self) -> String {
         // Through a Value, whose map keeps its keys sorted (also those of `newtonian`).
