@@ -345,16 +345,29 @@ impl FlowGrid {
     }
 }
 
-/// The domain of an instant: the box of the network's nodes and the swimmer's, widened by a
-/// tenth of its largest side on every side (at least 1 μm).
-pub fn domain(s: &SavedInstant) -> (DVec3, DVec3) {
+/// The box of the network's nodes and the swimmer's at an instant, widened on every side by
+/// `fraction` of its largest side (at least `least` μm).
+fn widened_box(s: &SavedInstant, fraction: f64, least: f64) -> (DVec3, DVec3) {
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for p in s.positions.iter().chain(&s.swimmer_nodes) {
         lo = lo.min(*p);
         hi = hi.max(*p);
     }
-    let pad = (0.1 * (hi - lo).max_element()).max(1.0);
+    let pad = (fraction * (hi - lo).max_element()).max(least);
     (lo - DVec3::splat(pad), hi + DVec3::splat(pad))
+}
+
+/// The default extent of a plane: the network and the swimmer, widened by a tenth (at least
+/// 1 μm).
+pub fn domain(s: &SavedInstant) -> (DVec3, DVec3) {
+    widened_box(s, 0.1, 1.0)
+}
+
+/// Where a plane or box may be: the network and the swimmer widened by half their largest
+/// side (at least 2 μm). It only catches a plane or box put where nothing is (a typo): the
+/// field is defined everywhere.
+pub fn limits(s: &SavedInstant) -> (DVec3, DVec3) {
+    widened_box(s, 0.5, 2.0)
 }
 
 const AXES: [&str; 3] = ["x", "y", "z"];
@@ -363,7 +376,7 @@ const AXES: [&str; 3] = ["x", "y", "z"];
 /// for a box; None: 200 along the longest side, the others in proportion). A plane outside
 /// the domain, a box not inside it, or fewer than two points on an axis are refused, named.
 pub fn grid(s: &SavedInstant, region: &Region, grid: Option<&[usize]>) -> Result<FlowGrid> {
-    let (dlo, dhi) = domain(s);
+    let (dlo, dhi) = limits(s);
     let checked_box = |lo: DVec3, hi: DVec3| -> Result<()> {
         for a in 0..3 {
             if lo[a].partial_cmp(&hi[a]) != Some(std::cmp::Ordering::Less) {
@@ -380,7 +393,7 @@ pub fn grid(s: &SavedInstant, region: &Region, grid: Option<&[usize]>) -> Result
             return Err(Error::invalid(
                 "--box",
                 format!(
-                    "{lo} … {hi} reaches outside the domain at t = {} s ({dlo:.3} … {dhi:.3} μm: the network and the swimmer, widened)",
+                    "{lo} … {hi} reaches outside the domain at t = {} s ({dlo:.3} … {dhi:.3} μm: the network and the swimmer, widened by half)",
                     s.t
                 ),
             ));
@@ -397,12 +410,12 @@ pub fn grid(s: &SavedInstant, region: &Region, grid: Option<&[usize]>) -> Result
                 return Err(Error::invalid(
                     "--plane",
                     format!(
-                        "{}={value} is outside the domain at t = {} s ({} from {:.3} to {:.3} μm: the network and the swimmer, widened)",
+                        "{}={value} is outside the domain at t = {} s ({} from {:.3} to {:.3} μm: the network and the swimmer, widened by half)",
                         AXES[axis], s.t, AXES[axis], dlo[axis], dhi[axis]
                     ),
                 ));
             }
-            let (mut lo, mut hi) = (dlo, dhi);
+            let (mut lo, mut hi) = domain(s);
             if let Some((blo, bhi)) = within {
                 checked_box(blo, bhi)?;
                 if value < blo[axis] || value > bhi[axis] {
