@@ -29,7 +29,6 @@ use swimnet::config::{Config, LoadedConfig};
 use swimnet::ode::Rhs;
 use swimnet::ode::STABILITY_BOUNDARY;
 use swimnet::output::RunDir;
-use swimnet::sim::Simulation;
 use swimnet::sweep::grid::set_path;
 
 const USAGE: &str = "usage: contact_probe RUN_DIR radial NODES [STEP_UM] [KEY=VALUE ...] | \
@@ -89,7 +88,7 @@ fn probe() -> Result<(), String> {
         source,
         dir: dir.clone(),
     };
-    let mut sim = Simulation::new(cfg, run.reference()).map_err(|e| e.to_string())?;
+    let mut sim = swimnet::setup::simulation(cfg, run.reference()).map_err(|e| e.to_string())?;
     let (r_s, delta) = (
         sim.dynamics.repulsion.body_radius,
         sim.dynamics.repulsion.decay_length,

@@ -141,7 +141,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn bench(cfg: &LoadedConfig, opts: BenchOptions) -> Result<BenchReport> {
     let memory = MemoryEstimate::of(cfg);
     let t0 = Instant::now();
-    let mut sim = Simulation::new(cfg.clone(), None)?;
+    let mut sim = crate::setup::simulation(cfg.clone(), None)?;
     let setup_s = t0.elapsed().as_secs_f64();
     // The swimmer in the middle of a traverse: body centre 1.5 spacings past the first layer.
     if let Some((lo, _)) = sim.network_box {

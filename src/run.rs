@@ -67,7 +67,7 @@ pub fn start_locked(
     let new = NewRunDir::check(dir, opts.force)?;
     let config = resolved_config(&cfg);
     let text = config.to_toml();
-    let mut sim = Simulation::new(
+    let mut sim = crate::setup::simulation(
         LoadedConfig {
             config,
             source: cfg.source.clone(),
@@ -122,7 +122,7 @@ pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Re
         source,
         dir: dir.to_path_buf(),
     };
-    let mut sim = Simulation::new(cfg, run.reference())?;
+    let mut sim = crate::setup::simulation(cfg, run.reference())?;
     sim.restore(&ck, &ck_path.display().to_string())?;
     let mut d = Driver::new(&mut sim, run, lock, opts, Start::From(&ck))?;
     d.log(&format!("resume at t = {:.6e} s", sim.t));

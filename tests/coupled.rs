@@ -409,7 +409,7 @@ fn tracers_leave_the_swimmer_newtonian_and_follow_its_flow() {
 
 fn simulate(mut cfg: LoadedConfig, t_end: f64) -> (Simulation, Vec<swimnet::sim::metrics::Row>) {
     cfg.config.run.t_end = t_end;
-    let mut sim = Simulation::new(cfg, None).unwrap();
+    let mut sim = swimnet::setup::simulation(cfg, None).unwrap();
     sim.prime().unwrap();
     let mut rows = vec![sim.row()];
     while sim.t < t_end {
@@ -473,7 +473,7 @@ fn hookean_network_slows_the_swimmer_and_dissolution_helps() {
 fn a_node_entering_the_body_stops_the_run_with_a_diagnosis() {
     let mut cfg = traverse_config(25.0, false);
     cfg.config.run.t_end = 0.01;
-    let mut sim = Simulation::new(cfg, None).unwrap();
+    let mut sim = swimnet::setup::simulation(cfg, None).unwrap();
     // put a free node just inside the body
     let k = (0..sim.dynamics.network.node_count())
         .find(|&k| !sim.dynamics.network.anchored[k])

@@ -545,7 +545,7 @@ anchor_solver = "{anchor_solver}"
         config,
         ..LoadedConfig::builtin()
     };
-    let sim = swimnet::sim::Simulation::new(cfg.clone(), None).unwrap();
+    let sim = swimnet::setup::simulation(cfg.clone(), None).unwrap();
     let (lo, _) = sim.network_box.unwrap();
     let s = cfg
         .config
@@ -1201,7 +1201,7 @@ fn sphere_images_on_the_gpu_match_the_cpu() {
         config: toml::from_str(text).unwrap(),
         ..LoadedConfig::builtin()
     };
-    let e = swimnet::sim::Simulation::new(cfg, None)
+    let e = swimnet::setup::simulation(cfg, None)
         .err()
         .unwrap()
         .to_string();

@@ -341,3 +341,38 @@ pub trait Evaluator: Send + Sync {
         ld: usize,
     );
 }
+
+/// The evaluator a config asks for: `cpu`; `gpu` (the best adapter there is, software
+/// adapters included; an error when there is none); `auto` (a hardware GPU when there is one,
+/// else the CPU — never a software adapter). `precision`: "auto" (f64 where the adapter
+/// offers it), "f32" or "f64"; the CPU always computes in f64.
+pub fn open(
+    backend: BackendChoice,
+    precision: PrecisionChoice,
+    source: &str,
+) -> crate::error::Result<Box<dyn Evaluator>> {
+    use gpu::{choose, Choice, GpuDevice, GpuEvaluator, Precision};
+    let want = match precision {
+        PrecisionChoice::Auto => None,
+        PrecisionChoice::F32 => Some(Precision::F32),
+        PrecisionChoice::F64 => Some(Precision::F64),
+    };
+    let choice = match backend {
+        BackendChoice::Cpu => return Ok(Box::new(cpu::CpuEvaluator::default())),
+        BackendChoice::Auto => Choice::Hardware,
+        BackendChoice::Gpu => Choice::Any,
+    };
+    match choose(choice) {
+        Some((adapter, summary)) => {
+            let dev = GpuDevice::open(&adapter, summary, want)?;
+            Ok(Box::new(GpuEvaluator::new(dev)))
+        }
+        None if choice == Choice::Hardware => Ok(Box::new(cpu::CpuEvaluator::default())),
+        None => Err(crate::error::Error::Config {
+            file: source.into(),
+            message: "run.backend = \"gpu\": wgpu finds no GPU adapter on this machine (see \
+                      `swimnet info`); use \"cpu\", or \"auto\" to take a GPU only when there is one"
+                .into(),
+        }),
+    }
+}

@@ -1,8 +1,12 @@
-//! From a config to the model: the one place where config values become model objects
-//! (swimmer meshes and model, the network). Below it nothing reads the config; above it the
-//! simulation (`sim`) assembles the precomputed operators and runs the time loop.
+//! From a config to the model: the one place where config values become model objects —
+//! the swimmer's meshes and model (swimmer.rs), the network (network.rs), and the whole
+//! [`crate::sim::Simulation`] with its backend, start checks, resources and assembly
+//! (simulation.rs). The simulation it builds steps without reading the config again but for
+//! a few run settings it carries.
 
 pub mod network;
+pub mod simulation;
 pub mod swimmer;
 
 pub use network::network;
+pub use simulation::{geometry_key, simulation};
