@@ -43,7 +43,7 @@ pub struct MemoryEstimate {
 
 impl MemoryEstimate {
     pub fn of(cfg: &LoadedConfig) -> Self {
-        let sizes = crate::sim::resources::Sizes::from_config(&cfg.config);
+        let sizes = crate::setup::resources::Sizes::from_config(&cfg.config);
         MemoryEstimate {
             bytes: sizes.bytes(),
             swimmer_nodes: sizes.swimmer_nodes,
@@ -282,7 +282,7 @@ fn rotations(
     let inverse_storage_ratio = sim.dynamics.system.inverse_storage_ratio();
     let velocity_scale = sim.dynamics.system.velocity_scale;
     let state_dim = sim.y.len();
-    let contact = in_contact(sim, y_start, period)?;
+    let contact = in_contact(sim, cfg, y_start, period)?;
     let rotations = cfg.config.run.t_end * sim.reference.motor_hz;
     Ok(RotationReport {
         rhs_ms_bruteforce: brute.map(|b| b.0),
@@ -327,11 +327,16 @@ fn stiffness(sim: &Simulation) -> f64 {
 /// body centre 0.3 R_S ahead of the node's rest position, so that its links, stretched by
 /// 1.3 R_S, pull it inward (≈ 10² fN, the size of the contact forces of the paper's E = 25
 /// runs) and the repulsion holds it: the stiff regime of SPEC §5.
-fn in_contact(sim: &mut Simulation, y_start: &[f64], period: f64) -> Result<Option<ContactReport>> {
+fn in_contact(
+    sim: &mut Simulation,
+    cfg: &LoadedConfig,
+    y_start: &[f64],
+    period: f64,
+) -> Result<Option<ContactReport>> {
     let Some((lo, _)) = sim.network_box else {
         return Ok(None);
     };
-    let c = &sim.cfg.config;
+    let c = &cfg.config;
     let r_s = c.swimmer.body_radius;
     let s = c.network.spacing_or_default(r_s);
     let target = DVec3::new(lo.x + 2.0 * s, 0.0, 0.0);

@@ -30,6 +30,8 @@ pub struct RunOptions {
 
 /// What the loop keeps between steps (and in checkpoints) besides the simulation.
 struct Driver {
+    /// The run's resolved config.
+    config: Config,
     run: RunDir,
     /// Held while the loop runs (released when the driver is dropped).
     _lock: RunLock,
@@ -69,14 +71,14 @@ pub fn start_locked(
     let text = config.to_toml();
     let mut sim = crate::setup::simulation(
         LoadedConfig {
-            config,
+            config: config.clone(),
             source: cfg.source.clone(),
             dir: cfg.dir.clone(),
         },
         new.cached_reference(),
     )?;
     let (run, lock) = new.create(&text, &sim.reference, held)?;
-    let mut d = Driver::new(&mut sim, run, lock, opts, Start::Fresh)?;
+    let mut d = Driver::new(&mut sim, config, run, lock, opts, Start::Fresh)?;
     d.log(&format!(
         "start: {} swimmer nodes, {} network nodes ({} anchors), {} links; backend {}; Newtonian speed {:.4} μm/s, motor {:.3} Hz, T_B {:.5} s",
         sim.dynamics.system.model.nodes().len(),
@@ -118,13 +120,13 @@ pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Re
     let source = ck_path.display().to_string();
     let config = Config::from_toml(&ck.config, &source)?;
     let cfg = LoadedConfig {
-        config,
+        config: config.clone(),
         source,
         dir: dir.to_path_buf(),
     };
     let mut sim = crate::setup::simulation(cfg, run.reference())?;
     sim.restore(&ck, &ck_path.display().to_string())?;
-    let mut d = Driver::new(&mut sim, run, lock, opts, Start::From(&ck))?;
+    let mut d = Driver::new(&mut sim, config, run, lock, opts, Start::From(&ck))?;
     d.log(&format!("resume at t = {:.6e} s", sim.t));
     drive(&mut sim, &mut d, opts)?;
     Ok(dir.to_path_buf())
@@ -141,6 +143,7 @@ impl Driver {
     /// marks set.
     fn new(
         sim: &mut Simulation,
+        config: Config,
         run: RunDir,
         lock: RunLock,
         opts: &RunOptions,
@@ -154,16 +157,17 @@ impl Driver {
                     ..Default::default()
                 },
                 TimeSeriesWriter::create(&run.timeseries_path())?,
-                step_log(sim, &run, None)?,
+                step_log(sim, config.run.step_log, &run, None)?,
             ),
             Start::From(ck) => (
                 ck.marks(),
                 TimeSeriesWriter::resume(&run.timeseries_path(), ck.timeseries_bytes)?,
-                step_log(sim, &run, Some(ck.steps_bytes))?,
+                step_log(sim, config.run.step_log, &run, Some(ck.steps_bytes))?,
             ),
         };
         let log = run.log(resumed)?;
         Ok(Driver {
+            config,
             run,
             _lock: lock,
             next_output: marks.next_output,
@@ -262,7 +266,7 @@ fn write_row(sim: &Simulation, d: &mut Driver, row: &Row) -> Result<()> {
     d.timeseries.append(row)?;
     d.next_output += 1;
     d.progress
-        .row(row, sim.cfg.config.run.t_end, sim.integrator.state.accepted);
+        .row(row, d.config.run.t_end, sim.integrator.state.accepted);
     Ok(())
 }
 
@@ -271,7 +275,7 @@ fn write_row(sim: &Simulation, d: &mut Driver, row: &Row) -> Result<()> {
 /// extension (order 4), each with a right-hand side there (for the velocities, forces and
 /// tractions they show). Dissolution and checkpoints act at the ends of steps.
 fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> {
-    let rc = sim.cfg.config.run.clone();
+    let rc = d.config.run.clone();
     let (dt, vi) = (rc.output_interval, rc.vtk_interval);
     let t_end = rc.t_end;
     let due = |k: u64, interval: f64, t: f64| {
@@ -357,10 +361,11 @@ fn drive_inner(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Resul
 /// None) or cut back to a checkpoint's length.
 fn step_log(
     sim: &mut Simulation,
+    on: bool,
     run: &RunDir,
     resume_at: Option<u64>,
 ) -> Result<Option<StepLogWriter>> {
-    if !sim.cfg.config.run.step_log {
+    if !on {
         return Ok(None);
     }
     sim.integrator.trace = Some(Vec::new());
@@ -391,6 +396,7 @@ fn next_index(t: f64, interval: f64) -> u64 {
 fn checkpoint(sim: &Simulation, d: &mut Driver) -> Result<()> {
     let ck = Checkpoint::capture(
         sim,
+        d.config.to_toml(),
         LoopMarks {
             next_output: d.next_output,
             next_vtk: d.next_vtk,
@@ -423,5 +429,5 @@ fn write_summary(
     status: Status,
     message: Option<&str>,
 ) -> Result<()> {
-    Summary::of(sim, status, message, d.wall(), d.since).write(&d.run.summary_path())
+    Summary::of(sim, &d.config, status, message, d.wall(), d.since).write(&d.run.summary_path())
 }

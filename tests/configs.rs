@@ -197,7 +197,7 @@ fn info_reports_what_a_config_will_hold() {
         "{held} bytes"
     );
     let loaded = LoadedConfig::from_file(&cfg).unwrap();
-    let expected = swimnet::sim::resources::Sizes::from_config(&loaded.config).bytes();
+    let expected = swimnet::setup::resources::Sizes::from_config(&loaded.config).bytes();
     assert_eq!(r["memory_estimate_bytes"].as_f64(), Some(expected));
     // The paper's lattice: dense on either machine (264 anchors).
     let o = common::swimnet(&["info", dir.join("E0.toml").to_str().unwrap(), "--json"]);

@@ -846,11 +846,7 @@ fn device_sweeps_leave_a_swimmer_near_the_anchors_to_the_host() {
     // Moved across to the pore next to an anchored face (y = lo): its anchors are within
     // the near bound of the body.
     let (lo, _) = cpu.network_box.unwrap();
-    let s = cpu
-        .cfg
-        .config
-        .network
-        .spacing_or_default(cpu.cfg.config.swimmer.body_radius);
+    let s = spacing(&cpu);
     let mut c = cpu.dynamics.layout.view(&y).centre();
     c.y = lo.y + 0.5 * s;
     cpu.dynamics.layout.view_mut(&mut y).set_centre(c);
@@ -949,16 +945,23 @@ fn repulsion_on_the_device_matches_the_host_from_inside_to_the_cut() {
     eprintln!("Σ f_R worst {worst_total:.2e} relative, velocities {worst_u:.2e}");
 }
 
+/// The lattice's spacing: its shortest links (the axial ones; the diagonals are √2 longer).
+fn spacing(sim: &swimnet::sim::Simulation) -> f64 {
+    sim.dynamics
+        .network
+        .links
+        .rest_length0
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Displace `sim`'s state `y` reproducibly: every free node by up to 5 % of the spacing,
 /// every rest length by up to ±1 %, the free node nearest the body to 0.5 δ inside its
 /// surface; and destroy link 5.
 fn disturb(sim: &mut swimnet::sim::Simulation, y: &mut [f64]) {
     let layout = sim.dynamics.layout;
-    let s = sim
-        .cfg
-        .config
-        .network
-        .spacing_or_default(sim.cfg.config.swimmer.body_radius);
+    let s = spacing(sim);
     let mut r = SplitMix64::new(11);
     let x = layout.view(y).centre();
     let net = &sim.dynamics.network;

@@ -4,7 +4,7 @@
 use swimnet::backend::gpu::{adapters, choose, Choice};
 
 use swimnet::config::LoadedConfig;
-use swimnet::sim::resources::{available_bytes, Sizes};
+use swimnet::setup::resources::{available_bytes, Sizes};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {

@@ -16,8 +16,8 @@ pub struct Args {
 
 pub fn run(a: Args) -> swimnet::Result<()> {
     let cfg = LoadedConfig::load(a.config.as_deref())?;
-    swimnet::sim::resources::check(
-        &swimnet::sim::resources::Sizes::from_config(&cfg.config),
+    swimnet::setup::resources::check(
+        &swimnet::setup::resources::Sizes::from_config(&cfg.config),
         &cfg.source,
     )?;
     let (body, flag) = swimnet::setup::swimmer::meshes(&cfg)?;

@@ -55,12 +55,12 @@ pub struct LoopMarks {
 }
 
 impl Checkpoint {
-    /// The checkpoint of `sim` with the loop at `marks` (the simulation's part field by field
+    /// The checkpoint of `sim` (run with the config `config`, TOML) with the loop at `marks` (the simulation's part field by field
     /// here, and restored by [`Simulation::restore`] below).
-    pub fn capture(sim: &Simulation, marks: LoopMarks) -> Self {
+    pub fn capture(sim: &Simulation, config: String, marks: LoopMarks) -> Self {
         let vec3s = |v: &[DVec3]| v.iter().map(|a| a.to_array()).collect();
         Checkpoint {
-            config: sim.cfg.config.to_toml(),
+            config,
             t: sim.t,
             y: sim.y.clone(),
             ode: sim.integrator.state.clone(),

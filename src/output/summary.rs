@@ -117,9 +117,10 @@ pub struct Since {
 }
 
 impl Summary {
-    /// The summary of `sim` as it stands.
+    /// The summary of `sim` (run with `config`) as it stands.
     pub fn of(
         sim: &Simulation,
+        config: &crate::config::Config,
         status: Status,
         message: Option<&str>,
         wall_seconds: f64,
@@ -139,9 +140,9 @@ impl Summary {
             status,
             message: message.map(str::to_string),
             t_s: sim.t,
-            t_end_s: sim.cfg.config.run.t_end,
+            t_end_s: config.run.t_end,
             backend: sim.dynamics.eval.name(),
-            anchor_flow: sim.cfg.config.network.anchor_flow,
+            anchor_flow: config.network.anchor_flow,
             precision: sim.dynamics.eval.precision().to_string(),
             coupling_sweeps: sim.dynamics.system.sweeps_name().into(),
             network_forces: sim.dynamics.network_forces_name().into(),

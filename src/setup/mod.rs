@@ -5,6 +5,7 @@
 //! a few run settings it carries.
 
 pub mod network;
+pub mod resources;
 pub mod simulation;
 pub mod swimmer;
 

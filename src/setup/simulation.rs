@@ -12,11 +12,11 @@ use crate::error::{Error, Result};
 use crate::network::repulsion::Repulsion;
 use crate::network::{Links, Network};
 use crate::ode::Integrator;
+use crate::setup::resources;
 use crate::sim::dynamics::{self, ContactLimits, Dynamics, Work};
 use crate::sim::metrics::{MetricsState, NewtonianRef};
-use crate::sim::resources;
 use crate::sim::state::Layout;
-use crate::sim::Simulation;
+use crate::sim::{RowSettings, Simulation};
 use crate::solve::{AnchorReach, CoupledSolution, CoupledSystem};
 
 /// A key that identifies what the Newtonian reference depends on: the fluid, swimmer, mesh
@@ -249,7 +249,11 @@ pub fn simulation(cfg: LoadedConfig, cached: Option<NewtonianRef>) -> Result<Sim
     };
     Ok(Simulation {
         integrator: Integrator::new(layout.dim(), c.run.ode),
-        cfg,
+        settings: RowSettings {
+            viscosity: c.fluid.viscosity,
+            motor_torque: c.swimmer.motor_torque,
+            break_free_tolerance: c.run.break_free_tolerance,
+        },
         dynamics,
         t: 0.0,
         y,

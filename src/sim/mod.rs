@@ -5,12 +5,10 @@
 
 pub mod dynamics;
 pub mod metrics;
-pub mod resources;
 pub mod state;
 
 use glam::DVec3;
 
-use crate::config::LoadedConfig;
 use crate::error::{Error, Result};
 use crate::ode::{Integrator, Rhs};
 use dynamics::{Dynamics, Penetration};
@@ -19,9 +17,21 @@ use metrics::{MetricsSetup, MetricsState, NewtonianRef, Row, RowInput};
 /// Points per step at which the links' clearances are sampled before the search narrows.
 const DISSOLUTION_SAMPLES: usize = 4;
 
+/// The settings the metrics' rows use (from the config, at set-up).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RowSettings {
+    /// μ, mPa·s.
+    pub viscosity: f64,
+    /// τ, the motor torque.
+    pub motor_torque: f64,
+    /// run.break_free_tolerance.
+    pub break_free_tolerance: f64,
+}
+
 /// A simulation in progress.
 pub struct Simulation {
-    pub cfg: LoadedConfig,
+    /// What the metrics' rows need of the model's settings.
+    pub settings: RowSettings,
     pub dynamics: Dynamics,
     pub integrator: Integrator,
     pub t: f64,
@@ -224,10 +234,10 @@ impl Simulation {
         let setup = MetricsSetup {
             reference: &self.reference,
             network_box: self.network_box,
-            viscosity: self.cfg.config.fluid.viscosity,
+            viscosity: self.settings.viscosity,
             body_radius: r_s,
-            motor_torque: self.cfg.config.swimmer.motor_torque,
-            break_free_tolerance: self.cfg.config.run.break_free_tolerance,
+            motor_torque: self.settings.motor_torque,
+            break_free_tolerance: self.settings.break_free_tolerance,
         };
         self.metrics.row(&setup, &inp)
     }
