@@ -2,7 +2,10 @@
 //! sums (targets × elements of the default swimmer), at several sizes. Throughput is in
 //! interactions (target–source pairs, or target–element pairs) per second. The GPU columns
 //! appear when wgpu finds an adapter (`swimnet info`); set WGPU_BACKEND=vulkan for lavapipe.
-//! And the network's node forces of 10⁵ nodes made on the host and on an f64 device.
+//! And the network's node forces of 10⁵ nodes made on the host and on an f64 device; and a
+//! whole right-hand side of the built-in paper case (115-vertex body, 864-node lattice) on
+//! the CPU, with the swimmer mid-traverse as `swimnet bench` puts it, so that a slowdown of
+//! the right-hand side shows here (issue 26, item 8).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::DVec3;
@@ -134,5 +137,52 @@ fn network_forces(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, point_sums, surface_sums, network_forces);
+fn right_hand_side(c: &mut Criterion) {
+    use swimnet::ode::Rhs;
+    let mut cfg = LoadedConfig::builtin();
+    cfg.config.run.backend = swimnet::backend::BackendChoice::Cpu;
+    let mut sim = swimnet::setup::simulation(cfg.clone(), None).expect("the built-in case");
+    // The swimmer mid-traverse: body centre 1.5 spacings past the first layer.
+    let (lo, _) = sim.network_box.expect("a lattice");
+    let s = cfg
+        .config
+        .network
+        .spacing_or_default(cfg.config.swimmer.body_radius);
+    let mut x = sim.dynamics.layout.view(&sim.y).centre();
+    x.x = lo.x + 1.5 * s;
+    sim.dynamics.layout.view_mut(&mut sim.y).set_centre(x);
+    let y0 = sim.y.clone();
+    let mut dy = vec![0.0; y0.len()];
+    sim.dynamics
+        .eval(0.0, &y0, &mut dy)
+        .expect("a right-hand side");
+    // Each sample at a new state along the motion, as in a run (nothing reused that a run
+    // could not reuse).
+    let v = dy.clone();
+    let mut y = y0.clone();
+    let mut k = 0u64;
+    let mut g = c.benchmark_group("right-hand side (built-in paper case, CPU)");
+    g.sample_size(20);
+    g.bench_function("fast path", |b| {
+        b.iter(|| {
+            k += 1;
+            let dt = 1e-7 * (k % 1000) as f64;
+            for ((yi, a), d) in y.iter_mut().zip(&y0).zip(&v) {
+                *yi = a + dt * d;
+            }
+            sim.dynamics
+                .eval(dt, &y, &mut dy)
+                .expect("a right-hand side")
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    point_sums,
+    surface_sums,
+    network_forces,
+    right_hand_side
+);
 criterion_main!(benches);
