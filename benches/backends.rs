@@ -142,15 +142,7 @@ fn right_hand_side(c: &mut Criterion) {
     let mut cfg = LoadedConfig::builtin();
     cfg.config.run.backend = swimnet::backend::BackendChoice::Cpu;
     let mut sim = swimnet::setup::simulation(cfg.clone(), None).expect("the built-in case");
-    // The swimmer mid-traverse: body centre 1.5 spacings past the first layer.
-    let (lo, _) = sim.network_box.expect("a lattice");
-    let s = cfg
-        .config
-        .network
-        .spacing_or_default(cfg.config.swimmer.body_radius);
-    let mut x = sim.dynamics.layout.view(&sim.y).centre();
-    x.x = lo.x + 1.5 * s;
-    sim.dynamics.layout.view_mut(&mut sim.y).set_centre(x);
+    swimnet::bench::mid_traverse(&mut sim, &cfg);
     let y0 = sim.y.clone();
     let mut dy = vec![0.0; y0.len()];
     sim.dynamics

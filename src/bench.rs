@@ -132,6 +132,20 @@ pub struct BenchReport {
     pub rotation: Option<RotationReport>,
 }
 
+/// Put the swimmer in the middle of a traverse, as the bench times it: body centre 1.5
+/// lattice spacings past the first layer (no change without a network).
+pub fn mid_traverse(sim: &mut Simulation, cfg: &LoadedConfig) {
+    if let Some((lo, _)) = sim.network_box {
+        let s = cfg
+            .config
+            .network
+            .spacing_or_default(cfg.config.swimmer.body_radius);
+        let mut c = sim.dynamics.layout.view(&sim.y).centre();
+        c.x = lo.x + 1.5 * s;
+        sim.dynamics.layout.view_mut(&mut sim.y).set_centre(c);
+    }
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -143,16 +157,7 @@ pub fn bench(cfg: &LoadedConfig, opts: BenchOptions) -> Result<BenchReport> {
     let t0 = Instant::now();
     let mut sim = crate::setup::simulation(cfg.clone(), None)?;
     let setup_s = t0.elapsed().as_secs_f64();
-    // The swimmer in the middle of a traverse: body centre 1.5 spacings past the first layer.
-    if let Some((lo, _)) = sim.network_box {
-        let s = cfg
-            .config
-            .network
-            .spacing_or_default(cfg.config.swimmer.body_radius);
-        let mut c = sim.dynamics.layout.view(&sim.y).centre();
-        c.x = lo.x + 1.5 * s;
-        sim.dynamics.layout.view_mut(&mut sim.y).set_centre(c);
-    }
+    mid_traverse(&mut sim, cfg);
     let y_start = sim.y.clone();
     let n = sim.y.len();
     let mut dy = vec![0.0; n];
