@@ -45,7 +45,7 @@ impl Default for StartConfig {
 
 impl StartConfig {
     /// The body orientation at t = 0: the shortest rotation taking +x to the direction.
-    pub fn orientation(&self) -> glam::DQuat {
+    pub(crate) fn orientation(&self) -> glam::DQuat {
         glam::DQuat::from_rotation_arc(
             glam::DVec3::X,
             glam::DVec3::from_array(self.direction).normalize(),
@@ -285,7 +285,7 @@ impl NetworkConfig {
         self.spacing.unwrap_or(2.0 * body_radius)
     }
     /// δ, with its default.
-    pub fn decay_or_default(&self, body_radius: f64) -> f64 {
+    pub(crate) fn decay_or_default(&self, body_radius: f64) -> f64 {
         self.repulsion_decay
             .unwrap_or_else(|| crate::network::repulsion::default_decay_length(body_radius))
     }
@@ -311,7 +311,7 @@ impl LoadedConfig {
 
     /// Whether a config text sets nothing (only blank lines and comments): every value is
     /// then the default, the paper's full case.
-    pub fn sets_nothing(text: &str) -> bool {
+    pub(crate) fn sets_nothing(text: &str) -> bool {
         text.lines()
             .map(str::trim)
             .all(|l| l.is_empty() || l.starts_with('#'))
@@ -364,7 +364,7 @@ impl LoadedConfig {
     }
 
     /// A path from the config, relative to the config file's folder.
-    pub fn resolve(&self, p: &Path) -> PathBuf {
+    pub(crate) fn resolve(&self, p: &Path) -> PathBuf {
         if p.is_absolute() {
             p.to_path_buf()
         } else {
@@ -731,7 +731,7 @@ impl Config {
         }
     }
 
-    pub fn to_toml(&self) -> String {
+    pub(crate) fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("a Config always serializes")
     }
 }

@@ -56,7 +56,7 @@ fn fmt_file_line(file: &str, line: usize, message: &str) -> String {
 impl Error {
     /// The same error with `context` (where or when it happened) put before its message,
     /// without wrapping it a second time ("solve failed: at t = …: the anchor forces …").
-    pub fn context(self, context: &str) -> Self {
+    pub(crate) fn context(self, context: &str) -> Self {
         match self {
             Error::Solve(m) => Error::Solve(format!("{context}: {m}")),
             Error::Gpu(m) => Error::Gpu(format!("{context}: {m}")),

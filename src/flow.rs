@@ -226,7 +226,7 @@ impl FlowModel {
     }
 
     /// Whether a lab point is in the fluid at the instant.
-    pub fn in_fluid(&self, s: &SavedInstant, x: DVec3) -> bool {
+    pub(crate) fn in_fluid(&self, s: &SavedInstant, x: DVec3) -> bool {
         let q = s.instant.rotation().transpose() * (x - s.centre());
         if q.length() < self.body_radius {
             return false;
@@ -485,7 +485,7 @@ pub fn grid(s: &SavedInstant, region: &Region, grid: Option<&[usize]>) -> Result
 /// The field on a grid as VTK XML image data (.vti, ASCII): point data `velocity` (μm/s),
 /// `speed`, `fluid` (1 in the fluid, 0 masked), and the parts `velocity_swimmer`,
 /// `velocity_network`, `velocity_anchors`.
-pub fn write_vti(path: &Path, g: &FlowGrid, f: &FlowParts) -> Result<()> {
+pub(crate) fn write_vti(path: &Path, g: &FlowGrid, f: &FlowParts) -> Result<()> {
     use std::fmt::Write as _;
     let [nx, ny, nz] = g.dims;
     let extent = format!("0 {} 0 {} 0 {}", nx - 1, ny - 1, nz - 1);
@@ -526,7 +526,7 @@ pub fn write_vti(path: &Path, g: &FlowGrid, f: &FlowParts) -> Result<()> {
 
 /// A snapshot's time and id nearest to `t`; a time outside the snapshots' span (beyond half
 /// an interval) is refused, naming the span; a run without snapshots too.
-pub fn nearest_snapshot(run: &RunDir, t: f64) -> Result<(f64, String)> {
+pub(crate) fn nearest_snapshot(run: &RunDir, t: f64) -> Result<(f64, String)> {
     let snaps = run.snapshots()?;
     if snaps.list.is_empty() {
         return Err(Error::invalid(

@@ -60,7 +60,7 @@ pub fn start(cfg: LoadedConfig, dir: &Path, opts: &RunOptions) -> Result<PathBuf
 
 /// [`start`] in a folder whose lock the caller already holds (a sweep's claim of a case), or
 /// taking the lock itself (`None`).
-pub fn start_locked(
+pub(crate) fn start_locked(
     cfg: LoadedConfig,
     dir: &Path,
     opts: &RunOptions,
@@ -109,7 +109,11 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<PathBuf> {
 }
 
 /// [`resume`] in a folder whose lock the caller already holds, or taking it (`None`).
-pub fn resume_locked(dir: &Path, opts: &RunOptions, held: Option<RunLock>) -> Result<PathBuf> {
+pub(crate) fn resume_locked(
+    dir: &Path,
+    opts: &RunOptions,
+    held: Option<RunLock>,
+) -> Result<PathBuf> {
     let run = RunDir::at(dir);
     let ck = run.checkpoint()?;
     let lock = match held {

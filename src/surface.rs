@@ -74,7 +74,7 @@ fn near_bound(centres: &[DVec3], radii: &[f64], near_factor: f64) -> (DVec3, f64
 }
 
 /// The shape functions at the far rule's points (the same on every element).
-pub fn far_shapes() -> [[f64; 6]; 7] {
+pub(crate) fn far_shapes() -> [[f64; 6]; 7] {
     std::array::from_fn(|q| crate::mesh::shape(RADON7[q][0], RADON7[q][1]))
 }
 
@@ -118,13 +118,13 @@ impl Surface {
     }
 
     #[inline]
-    pub fn is_near(&self, x: DVec3, e: usize) -> bool {
+    pub(crate) fn is_near(&self, x: DVec3, e: usize) -> bool {
         (x - self.centres[e]).length() < self.params.near_factor * self.radii[e]
     }
 
     /// The elements that are near `x` (in order) into `out`; none when x is outside
     /// [`Surface::near_bound`].
-    pub fn near_elements(&self, x: DVec3, out: &mut Vec<usize>) {
+    pub(crate) fn near_elements(&self, x: DVec3, out: &mut Vec<usize>) {
         out.clear();
         let (c, r) = self.near_bound;
         if (x - c).length() >= r {
@@ -134,7 +134,7 @@ impl Surface {
     }
 
     /// ∫_e 8πμ S_ε(x − ξ) N_k dS for k = 0..6. `local` is Some(k) when x is node k of e.
-    pub fn influence(
+    pub(crate) fn influence(
         &self,
         x: DVec3,
         e: usize,
@@ -183,7 +183,7 @@ impl Surface {
 
     /// The far rule (Radon's 7 points, geometry precomputed) applied to the influence of
     /// element e at x, whatever the distance.
-    pub fn far_influence(&self, x: DVec3, e: usize, eps2: f64) -> Influence {
+    pub(crate) fn far_influence(&self, x: DVec3, e: usize, eps2: f64) -> Influence {
         let shapes = far_shapes();
         let mut acc = [0.0; 36];
         for q in 0..7 {
@@ -201,7 +201,12 @@ impl Surface {
 
     /// The far rule's point forces of a nodal density on element e: F_q = w_q J_q f(ξ_q).
     /// With them the far-field velocity of the element is Σ_q S_ε(x − ξ_q) F_q.
-    pub fn far_forces(&self, e: usize, density: &[DVec3; 6], shapes: &[[f64; 6]; 7]) -> [DVec3; 7] {
+    pub(crate) fn far_forces(
+        &self,
+        e: usize,
+        density: &[DVec3; 6],
+        shapes: &[[f64; 6]; 7],
+    ) -> [DVec3; 7] {
         std::array::from_fn(|q| {
             let mut f = DVec3::ZERO;
             for k in 0..6 {
@@ -212,7 +217,7 @@ impl Surface {
     }
 
     /// [`Surface::far_forces`] of every element for a nodal density (in parallel).
-    pub fn all_far_forces(&self, density: &[DVec3]) -> Vec<[DVec3; 7]> {
+    pub(crate) fn all_far_forces(&self, density: &[DVec3]) -> Vec<[DVec3; 7]> {
         use rayon::prelude::*;
         let shapes = far_shapes();
         self.mesh
@@ -228,7 +233,7 @@ impl Surface {
 
     /// ∫_e 8πμ S_ε(x − ξ) f(ξ) dS with f = Σ_k N_k f_k, for a target that is not a node
     /// (the far field included; [`Surface::far_forces`] gives a faster far field).
-    pub fn element_velocity(
+    pub(crate) fn element_velocity(
         &self,
         x: DVec3,
         e: usize,

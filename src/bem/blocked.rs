@@ -113,7 +113,7 @@ impl BlockedMatrix {
     }
 
     /// Entries stored, relative to the dense n².
-    pub fn storage_ratio(&self) -> f64 {
+    pub(crate) fn storage_ratio(&self) -> f64 {
         let stored: usize = self
             .blocks
             .iter()
@@ -132,7 +132,7 @@ impl BlockedMatrix {
     }
 
     /// Y = A X for several columns.
-    pub fn apply_many(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+    pub(crate) fn apply_many(&self, x: MatRef<'_, f64>) -> Mat<f64> {
         assert_eq!(x.nrows(), self.n, "vector length");
         let k = x.ncols();
         let nc = self.offsets.len() - 1;

@@ -126,7 +126,12 @@ impl FixedSphere {
     }
 
     /// The single layer of a nodal traction at points off the nodes.
-    pub fn velocity_at(&self, eval: &dyn Evaluator, density: &[DVec3], x: &[DVec3]) -> Vec<DVec3> {
+    pub(crate) fn velocity_at(
+        &self,
+        eval: &dyn Evaluator,
+        density: &[DVec3],
+        x: &[DVec3],
+    ) -> Vec<DVec3> {
         let mut out = vec![DVec3::ZERO; x.len()];
         eval.surface_velocities(
             x,

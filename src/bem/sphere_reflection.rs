@@ -235,7 +235,7 @@ impl SphereReflection {
 
     /// The highest degree the series of a source at distance d from the centre needs, and
     /// the Gauss–Legendre points of its projections.
-    pub fn degree_for(&self, d: f64) -> Result<(usize, usize)> {
+    pub(crate) fn degree_for(&self, d: f64) -> Result<(usize, usize)> {
         let a = self.radius;
         let eps = self.epsilon;
         let log_tol = -self.tolerance.ln();

@@ -176,7 +176,7 @@ impl SwimmerModel {
     /// As [`SwimmerModel::rhs`] with a body load besides the nodal tractions: `force` (the
     /// repulsion and any other force the body exerts on the fluid beyond its tractions) and
     /// `torque` about X (the exact sphere's images, `network.contact.body_flow = "sphere"`).
-    pub fn rhs_with_load(
+    pub(crate) fn rhs_with_load(
         &self,
         background: Option<&[DVec3]>,
         force: DVec3,
@@ -202,7 +202,7 @@ impl SwimmerModel {
 
     /// The solution vector (tractions, U, Ω_B, Ω_F) as a [`SwimmerSolution`]; an error if any
     /// value is not finite.
-    pub fn unpack(&self, x: &[f64]) -> Result<SwimmerSolution> {
+    pub(crate) fn unpack(&self, x: &[f64]) -> Result<SwimmerSolution> {
         if x.iter().any(|v| !v.is_finite()) {
             return Err(Error::Solve(
                 "the swimmer system gave non-finite values (singular matrix?)".into(),
@@ -285,7 +285,7 @@ impl SwimmerOperator {
     }
 
     /// The operator and the dense inverse it was made from (for a device that applies it).
-    pub fn with_inverse(model: &SwimmerModel, eval: &dyn Evaluator) -> (Self, Mat<f64>) {
+    pub(crate) fn with_inverse(model: &SwimmerModel, eval: &dyn Evaluator) -> (Self, Mat<f64>) {
         let d = model.dim();
         let a = to_mat(&model.assemble_system(eval), d, d, d);
         let inverse = a.partial_piv_lu().inverse();
@@ -319,7 +319,7 @@ impl SwimmerOperator {
     }
 
     /// Entries of the stored inverse relative to the dense one.
-    pub fn storage_ratio(&self) -> f64 {
+    pub(crate) fn storage_ratio(&self) -> f64 {
         self.inverse.storage_ratio()
     }
 
@@ -330,7 +330,7 @@ impl SwimmerOperator {
     }
 
     /// A⁻¹ B for several right-hand sides at once (columns of `b`, dim × k).
-    pub fn apply_many(&self, b: MatRef<'_, f64>) -> Mat<f64> {
+    pub(crate) fn apply_many(&self, b: MatRef<'_, f64>) -> Mat<f64> {
         assert_eq!(
             b.nrows(),
             self.dim,

@@ -17,7 +17,7 @@ pub type SymTensor = [f64; 6];
 
 /// 1/(8πμ), the factor left out of [`apply`] and [`sym_tensor`].
 #[inline]
-pub fn prefactor(viscosity: f64) -> f64 {
+pub(crate) fn prefactor(viscosity: f64) -> f64 {
     1.0 / (8.0 * std::f64::consts::PI * viscosity)
 }
 
@@ -50,7 +50,7 @@ pub fn sym_tensor(d: DVec3, eps2: f64) -> SymTensor {
 
 /// Multiply a symmetric tensor by a vector.
 #[inline(always)]
-pub fn sym_mul(t: &SymTensor, f: DVec3) -> DVec3 {
+pub(crate) fn sym_mul(t: &SymTensor, f: DVec3) -> DVec3 {
     DVec3::new(
         t[0] * f.x + t[1] * f.y + t[2] * f.z,
         t[1] * f.x + t[3] * f.y + t[4] * f.z,
@@ -60,7 +60,7 @@ pub fn sym_mul(t: &SymTensor, f: DVec3) -> DVec3 {
 
 /// The dense block of point Stokeslets, S_ε(x_i − y_j)/(8πμ) at rows 3i.., columns
 /// `col0` + 3j.., row-major with leading dimension `ld`.
-pub fn point_block(
+pub(crate) fn point_block(
     targets: &[DVec3],
     sources: &[DVec3],
     epsilon: f64,

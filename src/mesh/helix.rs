@@ -178,7 +178,7 @@ impl Centreline {
     }
 
     /// ζ at arc length `s` (table inversion refined by Newton steps).
-    pub fn zeta_at_arc(&self, s: f64) -> f64 {
+    pub(crate) fn zeta_at_arc(&self, s: f64) -> f64 {
         let s = s.clamp(0.0, self.arc_length());
         let i = match self.arc.binary_search_by(|a| a.total_cmp(&s)) {
             Ok(i) => return self.zeta[i],
@@ -245,7 +245,7 @@ struct Ring {
 }
 
 /// Validates the helix parameters.
-pub fn validate_params(p: &HelixParams) -> Result<()> {
+pub(crate) fn validate_params(p: &HelixParams) -> Result<()> {
     let pos = |name: &str, v: f64| -> Result<()> {
         if v.is_finite() && v > 0.0 {
             Ok(())

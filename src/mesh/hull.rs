@@ -11,7 +11,7 @@ fn orient(a: DVec3, b: DVec3, c: DVec3, p: DVec3) -> f64 {
 
 /// Triangles of the convex hull of `pts`, counter-clockwise seen from outside. Returns
 /// `None` when the points are degenerate (all coplanar) or some point is not a hull vertex.
-pub fn convex_hull(pts: &[DVec3]) -> Option<Vec<[usize; 3]>> {
+pub(crate) fn convex_hull(pts: &[DVec3]) -> Option<Vec<[usize; 3]>> {
     let n = pts.len();
     if n < 4 {
         return None;

@@ -30,7 +30,7 @@ pub struct Mesh {
 
 /// The quadratic shape functions at (s, t).
 #[inline(always)]
-pub fn shape(s: f64, t: f64) -> [f64; 6] {
+pub(crate) fn shape(s: f64, t: f64) -> [f64; 6] {
     let l = 1.0 - s - t;
     [
         l * (2.0 * l - 1.0),
@@ -44,7 +44,7 @@ pub fn shape(s: f64, t: f64) -> [f64; 6] {
 
 /// ∂N_k/∂s and ∂N_k/∂t at (s, t).
 #[inline(always)]
-pub fn shape_derivatives(s: f64, t: f64) -> ([f64; 6], [f64; 6]) {
+pub(crate) fn shape_derivatives(s: f64, t: f64) -> ([f64; 6], [f64; 6]) {
     let l = 1.0 - s - t;
     (
         [
@@ -82,7 +82,7 @@ impl ElementGeom {
 
     /// ξ(s, t), the shape functions and the oriented area vector ∂ξ/∂s × ∂ξ/∂t.
     #[inline(always)]
-    pub fn eval_oriented(&self, s: f64, t: f64) -> (DVec3, [f64; 6], DVec3) {
+    pub(crate) fn eval_oriented(&self, s: f64, t: f64) -> (DVec3, [f64; 6], DVec3) {
         let n = shape(s, t);
         let (ds, dt) = shape_derivatives(s, t);
         let mut p = DVec3::ZERO;
@@ -97,7 +97,7 @@ impl ElementGeom {
     }
 
     /// Centroid of the nodes and the largest node distance from it (the element's radius).
-    pub fn centre_radius(&self) -> (DVec3, f64) {
+    pub(crate) fn centre_radius(&self) -> (DVec3, f64) {
         let c = self.x.iter().copied().sum::<DVec3>() / 6.0;
         let r = self.x.iter().fold(0.0f64, |m, p| m.max((*p - c).length()));
         (c, r)
@@ -123,7 +123,7 @@ impl Mesh {
 
     /// Nodal weights and moments by a collapsed Gauss rule of degree 14 (the integrands are
     /// polynomials times the area element, which is smooth).
-    pub fn nodal_weights(&self) -> NodalWeights {
+    pub(crate) fn nodal_weights(&self) -> NodalWeights {
         let rule = collapsed_gauss(8);
         let mut weight = vec![0.0; self.nodes.len()];
         let mut moment = vec![DVec3::ZERO; self.nodes.len()];
@@ -162,7 +162,7 @@ impl Mesh {
     }
 
     /// "node TAG" (the file's tag) or "node i" (0-based, generated meshes).
-    pub fn node_label(&self, i: usize) -> String {
+    pub(crate) fn node_label(&self, i: usize) -> String {
         match self.node_tags.get(i) {
             Some(t) => format!("node {t}"),
             None => format!("node {i}"),
@@ -170,7 +170,7 @@ impl Mesh {
     }
 
     /// "element TAG" or "element e", as [`Mesh::node_label`].
-    pub fn element_label(&self, e: usize) -> String {
+    pub(crate) fn element_label(&self, e: usize) -> String {
         match self.element_tags.get(e) {
             Some(t) => format!("element {t}"),
             None => format!("element {e}"),

@@ -46,7 +46,7 @@ fn write_fields(s: &mut String, fields: &[Field]) {
 }
 
 impl Grid<'_> {
-    pub fn to_string_vtk(&self) -> String {
+    pub(crate) fn to_string_vtk(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(
             s,
@@ -83,7 +83,7 @@ impl Grid<'_> {
 
     /// The grid as a VTK XML unstructured grid (.vtu, ASCII), the format ParaView's .pvd
     /// collections refer to.
-    pub fn to_string_vtu(&self) -> String {
+    pub(crate) fn to_string_vtu(&self) -> String {
         let mut s = String::from(
             "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n",
         );
@@ -147,7 +147,7 @@ impl Grid<'_> {
     }
 
     /// Write as .vtu, atomically.
-    pub fn write_vtu(&self, path: &Path) -> Result<()> {
+    pub(crate) fn write_vtu(&self, path: &Path) -> Result<()> {
         crate::files::write_atomic(path, self.to_string_vtu().as_bytes())
     }
 
@@ -158,7 +158,7 @@ impl Grid<'_> {
 }
 
 /// A grid of a mesh's quadratic triangles, with optional point and cell data.
-pub fn mesh_grid<'a>(mesh: &'a Mesh, title: &'a str) -> Grid<'a> {
+pub(crate) fn mesh_grid<'a>(mesh: &'a Mesh, title: &'a str) -> Grid<'a> {
     Grid {
         title,
         points: &mesh.nodes,

@@ -333,7 +333,7 @@ pub fn read(nodes: &Path, links: &Path) -> Result<Network> {
 }
 
 /// The two CSV texts of a network (every column).
-pub fn to_csv(net: &Network) -> (String, String) {
+pub(crate) fn to_csv(net: &Network) -> (String, String) {
     let mut n = String::from("id,x,y,z,anchored\n");
     for (k, (p, a)) in net.positions.iter().zip(&net.anchored).enumerate() {
         let _ = writeln!(n, "{k},{},{},{},{}", p.x, p.y, p.z, *a as u8);

@@ -76,7 +76,12 @@ impl Network {
 
     /// ∂(dℓ/dt)/∂ℓ = −(E ℓ0/η) |y_j − y_i|/ℓ² of every intact Maxwell link with a finite
     /// relaxation (the exact diagonal of the rest lengths' Jacobian), as (link, value).
-    pub fn rest_length_jacobian(&self, pos: &[DVec3], rest: &[f64], out: &mut Vec<(usize, f64)>) {
+    pub(crate) fn rest_length_jacobian(
+        &self,
+        pos: &[DVec3],
+        rest: &[f64],
+        out: &mut Vec<(usize, f64)>,
+    ) {
         let l = &self.links;
         out.clear();
         for e in 0..l.len() {

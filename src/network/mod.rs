@@ -78,7 +78,7 @@ impl Links {
     }
     /// E if intact, else 0.
     #[inline(always)]
-    pub fn effective_stiffness(&self, l: usize) -> f64 {
+    pub(crate) fn effective_stiffness(&self, l: usize) -> f64 {
         if self.intact[l] {
             self.stiffness[l]
         } else {
@@ -141,7 +141,7 @@ impl Network {
     }
 
     /// "node k" for a generated network; "node ID (FILE, line L)" for one read from a file.
-    pub fn node_label(&self, k: usize) -> String {
+    pub(crate) fn node_label(&self, k: usize) -> String {
         match &self.origin {
             Some(o) if k < o.ids.len() => {
                 format!("node {} ({}, line {})", o.ids[k], o.file, o.lines[k])

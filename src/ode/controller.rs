@@ -107,7 +107,7 @@ impl Integrator {
     }
 
     /// Forget f(t, y): the next step evaluates it afresh (after a discontinuity).
-    pub fn restart(&mut self) {
+    pub(crate) fn restart(&mut self) {
         self.state.fsal = None;
     }
 

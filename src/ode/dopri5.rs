@@ -171,8 +171,9 @@ impl Integrator {
         true
     }
 
+    #[cfg(test)]
     /// A step of fixed size h (no error control): for order tests.
-    pub fn step_fixed(
+    pub(crate) fn step_fixed(
         &mut self,
         rhs: &mut dyn Rhs,
         t: &mut f64,

@@ -70,7 +70,7 @@ pub const B_HAT: [f64; 4] = [
 ];
 
 /// The stage abscissae c_i = Σ_j α_ij (only passed on as the time of each evaluation).
-pub fn abscissa(i: usize) -> f64 {
+pub(crate) fn abscissa(i: usize) -> f64 {
     ALPHA[i].iter().sum()
 }
 
@@ -116,7 +116,7 @@ impl StiffJacobian {
     }
 
     /// out += c · W v.
-    pub fn mul_add(&self, c: f64, x: &[f64], out: &mut [f64]) {
+    pub(crate) fn mul_add(&self, c: f64, x: &[f64], out: &mut [f64]) {
         for &(i, d) in &self.diagonal {
             out[i] += c * d * x[i];
         }
@@ -196,7 +196,7 @@ impl StiffJacobian {
     }
 
     /// Whether the diagonal entries are decaying modes (≤ 0) and everything is finite.
-    pub fn admissible(&self) -> bool {
+    pub(crate) fn admissible(&self) -> bool {
         self.diagonal.iter().all(|e| e.1 <= 0.0 && e.1.is_finite())
             && self
                 .low_rank
@@ -299,8 +299,9 @@ impl super::controller::Integrator {
         Ok(())
     }
 
+    #[cfg(test)]
     /// A W-method step of fixed size h with the stiff Jacobian at (t, y): for order tests.
-    pub fn step_fixed_stiff(
+    pub(crate) fn step_fixed_stiff(
         &mut self,
         rhs: &mut dyn Rhs,
         t: &mut f64,

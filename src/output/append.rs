@@ -17,7 +17,7 @@ pub struct AppendFile {
 
 impl AppendFile {
     /// A new file that starts with `header` (a line, without its newline).
-    pub fn create(path: &Path, header: &str) -> Result<Self> {
+    pub(crate) fn create(path: &Path, header: &str) -> Result<Self> {
         let mut file = io(path, File::create(path))?;
         let header = format!("{header}\n");
         io(path, file.write_all(header.as_bytes()))?;

@@ -57,7 +57,7 @@ pub struct LoopMarks {
 impl Checkpoint {
     /// The checkpoint of `sim` (run with the config `config`, TOML) with the loop at `marks` (the simulation's part field by field
     /// here, and restored by [`Simulation::restore`] below).
-    pub fn capture(sim: &Simulation, config: String, marks: LoopMarks) -> Self {
+    pub(crate) fn capture(sim: &Simulation, config: String, marks: LoopMarks) -> Self {
         let vec3s = |v: &[DVec3]| v.iter().map(|a| a.to_array()).collect();
         Checkpoint {
             config,
@@ -91,7 +91,7 @@ impl Checkpoint {
         }
     }
 
-    pub fn to_bytes(&self) -> Vec<u8> {
+    pub(crate) fn to_bytes(&self) -> Vec<u8> {
         let payload = postcard::to_allocvec(self).expect("a checkpoint always serializes");
         let mut out = Vec::with_capacity(payload.len() + 32);
         out.extend_from_slice(MAGIC);
@@ -102,7 +102,7 @@ impl Checkpoint {
         out
     }
 
-    pub fn from_bytes(b: &[u8], name: &str) -> Result<Self> {
+    pub(crate) fn from_bytes(b: &[u8], name: &str) -> Result<Self> {
         let bad = |m: String| Error::Config {
             file: name.into(),
             message: format!("not a usable checkpoint: {m}"),
@@ -146,7 +146,7 @@ impl Checkpoint {
 impl Simulation {
     /// Put the simulation where `ck` left it (built from `ck`'s config); a checkpoint whose
     /// state does not fit the network is refused, naming `source`.
-    pub fn restore(&mut self, ck: &Checkpoint, source: &str) -> Result<()> {
+    pub(crate) fn restore(&mut self, ck: &Checkpoint, source: &str) -> Result<()> {
         if ck.y.len() != self.y.len() || ck.intact.len() != self.dynamics.network.links.len() {
             return Err(Error::invalid(
                 "checkpoint",

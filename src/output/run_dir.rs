@@ -49,13 +49,13 @@ pub struct NewRunDir {
 
 /// A folder that swimnet made for a run: it carries the mark, or (runs of earlier versions)
 /// both a config copy and a time series.
-pub fn is_run_folder(dir: &Path) -> bool {
+pub(crate) fn is_run_folder(dir: &Path) -> bool {
     dir.join(MARKER).exists()
         || (dir.join("config.toml").exists() && dir.join("timeseries.csv").exists())
 }
 
 /// Paths in a config made absolute (so that the run folder's config works from anywhere).
-pub fn resolved_config(cfg: &LoadedConfig) -> Config {
+pub(crate) fn resolved_config(cfg: &LoadedConfig) -> Config {
     let mut c = cfg.config.clone();
     let abs = |p: &mut Option<PathBuf>| {
         if let Some(q) = p {
@@ -152,7 +152,7 @@ impl NewRunDir {
 
     /// The Newtonian reference of the run being replaced, if it has one (reused when its key
     /// matches).
-    pub fn cached_reference(&self) -> Option<NewtonianRef> {
+    pub(crate) fn cached_reference(&self) -> Option<NewtonianRef> {
         if self.replace {
             read_reference(&self.path)
         } else {
@@ -163,7 +163,7 @@ impl NewRunDir {
     /// Clear an earlier run's files, make the folder with its mark, the resolved config and
     /// the Newtonian reference.
     /// `held`: the folder's lock, taken earlier by the caller (None: taken here).
-    pub fn create(
+    pub(crate) fn create(
         self,
         config_toml: &str,
         reference: &NewtonianRef,
@@ -241,19 +241,19 @@ impl RunDir {
         self.path.join(name)
     }
 
-    pub fn config_path(&self) -> PathBuf {
+    pub(crate) fn config_path(&self) -> PathBuf {
         self.file("config.toml")
     }
 
-    pub fn timeseries_path(&self) -> PathBuf {
+    pub(crate) fn timeseries_path(&self) -> PathBuf {
         self.file("timeseries.csv")
     }
 
-    pub fn steps_path(&self) -> PathBuf {
+    pub(crate) fn steps_path(&self) -> PathBuf {
         self.file("steps.csv")
     }
 
-    pub fn summary_path(&self) -> PathBuf {
+    pub(crate) fn summary_path(&self) -> PathBuf {
         self.file("summary.json")
     }
 
@@ -370,12 +370,12 @@ fn live_holder(path: &Path) -> Option<String> {
 
 impl RunLock {
     /// Who holds the lock of `dir` (None when nobody does, or its holder is dead).
-    pub fn holder(dir: &Path) -> Option<String> {
+    pub(crate) fn holder(dir: &Path) -> Option<String> {
         live_holder(&dir.join(LOCK))
     }
 
     /// This lock, checked to be the lock of `dir`.
-    pub fn for_folder(self, dir: &Path) -> Result<Self> {
+    pub(crate) fn for_folder(self, dir: &Path) -> Result<Self> {
         if self.path == dir.join(LOCK) {
             Ok(self)
         } else {

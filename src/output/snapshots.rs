@@ -114,7 +114,7 @@ impl Snapshots {
 
     /// The snapshots nearest to `times` (each once), or four spread over the run. A time outside
     /// the snapshots' span (beyond half a snapshot interval) is refused, naming the span.
-    pub fn pick(&self, times: Option<&[f64]>) -> Result<Vec<(f64, String)>> {
+    pub(crate) fn pick(&self, times: Option<&[f64]>) -> Result<Vec<(f64, String)>> {
         let list = &self.list;
         if list.is_empty() {
             return Ok(Vec::new());
@@ -163,7 +163,7 @@ impl Snapshots {
     }
 
     /// The swimmer's motion at one snapshot, relative to the run folder.
-    pub fn instant_file(id: &str) -> String {
+    pub(crate) fn instant_file(id: &str) -> String {
         format!("vtk/instant_{id}.json")
     }
 

@@ -28,7 +28,12 @@ pub const HEADER: &str =
     "t_s,h_s,error_norm,outcome,method,rho_per_s,dominant,dominant_share,dominant_gap_um";
 
 /// One line of steps.csv; `y` the state at the end of the step the trial belongs to.
-pub fn format_record(r: &StepRecord, layout: &Layout, y: &[f64], body_radius: f64) -> String {
+pub(crate) fn format_record(
+    r: &StepRecord,
+    layout: &Layout,
+    y: &[f64],
+    body_radius: f64,
+) -> String {
     let gap = layout
         .node_of_component(r.dominant)
         .map(|k| {
@@ -58,7 +63,7 @@ pub struct StepLogWriter {
 }
 
 impl StepLogWriter {
-    pub fn create(path: &Path, layout: Layout, body_radius: f64) -> Result<Self> {
+    pub(crate) fn create(path: &Path, layout: Layout, body_radius: f64) -> Result<Self> {
         Ok(StepLogWriter {
             file: AppendFile::create(path, HEADER)?,
             layout,

@@ -89,7 +89,7 @@ pub struct HostDevice {
 impl HostDevice {
     /// The traffic between two readings of an evaluator's counters, per right-hand side of
     /// the `evaluations` made in between (None without counters or evaluations).
-    pub fn per_rhs(
+    pub(crate) fn per_rhs(
         before: Option<crate::backend::gpu::Transfers>,
         after: Option<crate::backend::gpu::Transfers>,
         evaluations: u64,
@@ -177,7 +177,7 @@ impl Summary {
     }
 
     /// As written: pretty JSON, keys sorted.
-    pub fn to_json(&self) -> String {
+    pub(crate) fn to_json(&self) -> String {
         // Through a Value, whose map keeps its keys sorted (also those of `newtonian`).
         let v = serde_json::to_value(self).expect("a summary always serializes");
         serde_json::to_string_pretty(&v).expect("a summary always serializes")

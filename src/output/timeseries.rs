@@ -187,7 +187,7 @@ pub struct TimeSeriesWriter {
 
 impl TimeSeriesWriter {
     /// A new file with its header.
-    pub fn create(path: &Path) -> Result<Self> {
+    pub(crate) fn create(path: &Path) -> Result<Self> {
         Ok(TimeSeriesWriter {
             file: AppendFile::create(path, &header())?,
         })

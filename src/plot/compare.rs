@@ -39,7 +39,7 @@ fn flat_config(run: &RunDir) -> Result<Vec<(String, String)>> {
 
 /// For each run, a label naming what differs between the runs' configs (short key names;
 /// the folder name when nothing differs or when the same label would stand for two runs).
-pub fn labels(runs: &[RunDir]) -> Result<Vec<String>> {
+pub(crate) fn labels(runs: &[RunDir]) -> Result<Vec<String>> {
     let flats: Vec<Vec<(String, String)>> = runs.iter().map(flat_config).collect::<Result<_>>()?;
     let mut keys: Vec<String> = flats.iter().flatten().map(|(k, _)| k.clone()).collect();
     keys.sort();

@@ -98,7 +98,7 @@ fn extent(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
 
 /// A tick label on an axis whose ticks are about `step` apart: enough decimals to tell
 /// neighbours apart.
-pub fn tick_at(v: f64, step: f64) -> String {
+pub(crate) fn tick_at(v: f64, step: f64) -> String {
     let a = v.abs().max(step.abs());
     if !(step.is_finite() && step > 0.0 && (1e-3..1e5).contains(&a)) {
         return tick(v);
@@ -118,7 +118,7 @@ pub fn tick_at(v: f64, step: f64) -> String {
 }
 
 /// A tick label: 3 significant digits, plain where short.
-pub fn tick(v: f64) -> String {
+pub(crate) fn tick(v: f64) -> String {
     if v == 0.0 {
         return "0".into();
     }

@@ -74,7 +74,7 @@ fn clip(p: (f64, f64), q: (f64, f64), r: (f64, f64, f64, f64)) -> Option<((f64, 
 }
 
 /// Draw the plane of `grid` (which must be a plane) as a PNG at `path`, `size` pixels.
-pub fn plane_png(
+pub(crate) fn plane_png(
     path: &Path,
     size: (u32, u32),
     s: &SavedInstant,

@@ -33,7 +33,7 @@ const PHASES: [(u8, &str); 4] = [
 ];
 
 /// Shaded intervals of the phases, from the rows' `location`.
-pub fn phase_bands(rows: &[Row]) -> Vec<Band> {
+pub(crate) fn phase_bands(rows: &[Row]) -> Vec<Band> {
     let mut bands: Vec<Band> = Vec::new();
     for w in rows.windows(2) {
         let (a, b) = (&w[0], &w[1]);
@@ -65,7 +65,7 @@ fn line(label: &str, rows: &[Row], f: impl Fn(&Row) -> f64, color: usize) -> Ser
 }
 
 /// The time-series figures of a run's rows.
-pub fn timeseries_figures(rows: &[Row], title: &str) -> Vec<Figure> {
+pub(crate) fn timeseries_figures(rows: &[Row], title: &str) -> Vec<Figure> {
     let bands = phase_bands(rows);
     let panel = |t: &str, y: &str, s: Series, reference: Option<f64>| {
         let mut p = Panel::new(t, "t (s)", y);
@@ -331,7 +331,7 @@ impl Projection {
     };
 
     /// An oblique 3-d view from `from` (a direction toward the viewer), z up.
-    pub fn oblique(from: glam::DVec3) -> Projection {
+    pub(crate) fn oblique(from: glam::DVec3) -> Projection {
         let v = from.normalize();
         let forward = -v;
         let right = forward.cross(glam::DVec3::Z).normalize();

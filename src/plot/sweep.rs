@@ -69,7 +69,7 @@ pub struct Roles {
 
 /// The roles of the keys: x is the stiffness if swept (else the first numeric key), panels a
 /// dissolution switch (else the key with fewer values), curves the rest.
-pub fn roles(keys: &[String], table: &Table) -> Result<Roles> {
+pub(crate) fn roles(keys: &[String], table: &Table) -> Result<Roles> {
     let values = |k: &str| -> Vec<String> {
         let c = table.col(k).expect("a manifest key is a column");
         let mut v: Vec<String> = Vec::new();
@@ -179,7 +179,7 @@ pub fn plot_table(path: &Path, out: &Path) -> Result<Written> {
 }
 
 /// The figures of a collected table whose swept keys are `keys`.
-pub fn sweep_figures(keys: &[String], table: &Table) -> Result<Vec<Figure>> {
+pub(crate) fn sweep_figures(keys: &[String], table: &Table) -> Result<Vec<Figure>> {
     let r = roles(keys, table)?;
     let status = table.col("status").expect("collect writes a status");
     let done: Vec<&Vec<String>> = table

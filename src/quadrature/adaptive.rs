@@ -73,7 +73,7 @@ fn rule<const K: usize>(t: &Tri, f: &mut impl FnMut(f64, f64) -> [f64; K]) -> [f
 pub type Norm<const K: usize> = fn(&[f64; K]) -> f64;
 
 /// The Euclidean norm (rotation-invariant for vectors).
-pub fn euclidean<const K: usize>(a: &[f64; K]) -> f64 {
+pub(crate) fn euclidean<const K: usize>(a: &[f64; K]) -> f64 {
     a.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
@@ -102,7 +102,7 @@ fn make_region<const K: usize>(
 /// Integrate `f` over the subtriangle `tri` of T to the relative tolerance `rel_tol` (in
 /// `norm`) or an absolute error `abs_tol`, with at most `max_regions` subtriangles. Returns
 /// the integral and what it took.
-pub fn integrate<const K: usize>(
+pub(crate) fn integrate<const K: usize>(
     tri: [[f64; 2]; 3],
     mut f: impl FnMut(f64, f64) -> [f64; K],
     norm: Norm<K>,

@@ -54,7 +54,7 @@ fn coarse_subtriangles(local: usize) -> Vec<[[f64; 2]; 3]> {
 }
 
 /// The Duffy rule with `order` × `order` Gauss points on each subtriangle about node `local`.
-pub fn duffy_rule(local: usize, order: usize) -> DuffyRule {
+pub(crate) fn duffy_rule(local: usize, order: usize) -> DuffyRule {
     let (x, w) = gauss_legendre(order);
     let mut points = Vec::new();
     let mut weights = Vec::new();

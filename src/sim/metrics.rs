@@ -132,7 +132,7 @@ impl MetricsState {
     }
 
     /// Record a penetration of `depth` μm by `node` at `t` if it is the deepest so far.
-    pub fn note_penetration(&mut self, t: f64, depth: f64, node: Option<usize>) {
+    pub(crate) fn note_penetration(&mut self, t: f64, depth: f64, node: Option<usize>) {
         if node.is_some() && depth > self.deepest_penetration {
             self.deepest_penetration = depth;
             self.deepest_node = node;
@@ -255,7 +255,7 @@ impl MetricsState {
         (self.integral_time > 0.0).then(|| self.speed_integral / self.integral_time)
     }
 
-    pub fn mean_pe(&self) -> Option<f64> {
+    pub(crate) fn mean_pe(&self) -> Option<f64> {
         (self.integral_time > 0.0).then(|| self.pe_integral / self.integral_time)
     }
 }

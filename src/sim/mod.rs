@@ -66,7 +66,7 @@ impl Simulation {
     /// One accepted step, not beyond `t_max` (cut back to the first dissolution event inside
     /// it); then the contact check (SPEC §5): the deepest penetration is recorded, and a node
     /// deeper than the stop depth ends the run.
-    pub fn advance(&mut self, t_max: f64) -> Result<()> {
+    pub(crate) fn advance(&mut self, t_max: f64) -> Result<()> {
         // A state that is already past the stop depth (one given from outside) is refused
         // before any step is tried on it.
         self.check_contact(&self.dynamics.penetration(&self.y))?;
@@ -158,7 +158,7 @@ impl Simulation {
     }
 
     /// Swimmer nodes in the lab frame for the state `y` (body first, then flagellum).
-    pub fn swimmer_nodes_lab_at(&self, y: &[f64]) -> Vec<DVec3> {
+    pub(crate) fn swimmer_nodes_lab_at(&self, y: &[f64]) -> Vec<DVec3> {
         let y = self.dynamics.layout.view(y);
         let (_, rf) = y.orientations();
         let x = y.centre();
@@ -174,7 +174,7 @@ impl Simulation {
     /// The state at time `t` inside the last accepted step, from the integrator's continuous
     /// extension, with the latest solution made the one there (a right-hand side, counted in
     /// the integrator's evaluations).
-    pub fn state_at(&mut self, t: f64) -> Result<Vec<f64>> {
+    pub(crate) fn state_at(&mut self, t: f64) -> Result<Vec<f64>> {
         let mut y = vec![0.0; self.y.len()];
         if !self.integrator.interpolate(t, &mut y) {
             return Err(Error::Solve(format!(
@@ -197,7 +197,7 @@ impl Simulation {
 
     /// The row for the state `y` at `t`, with the latest solution (which must be the one at
     /// that state).
-    pub fn row_for(&mut self, t: f64, y: &[f64]) -> Row {
+    pub(crate) fn row_for(&mut self, t: f64, y: &[f64]) -> Row {
         let lab = self.swimmer_nodes_lab_at(y);
         let state = self.dynamics.layout.view(y);
         let (q, _) = state.orientations();

@@ -32,17 +32,17 @@ impl Layout {
     }
 
     /// The index of X's first component.
-    pub fn centre_offset(&self) -> usize {
+    pub(crate) fn centre_offset(&self) -> usize {
         CENTRE
     }
 
     /// The index of node k's first component.
-    pub fn node_offset(&self, k: usize) -> usize {
+    pub(crate) fn node_offset(&self, k: usize) -> usize {
         NODES + 3 * k
     }
 
     /// The index of the first rest length.
-    pub fn rest_offset(&self) -> usize {
+    pub(crate) fn rest_offset(&self) -> usize {
         self.rest()
     }
 
@@ -53,7 +53,7 @@ impl Layout {
 
     /// What component `i` of a state vector is, as written in steps.csv: `centre.x`,
     /// `orientation.w`, `phase`, `node 12.y`, `rest_length 7` (node and link numbers from 0).
-    pub fn component_name(&self, i: usize) -> String {
+    pub(crate) fn component_name(&self, i: usize) -> String {
         const XYZ: [&str; 3] = ["x", "y", "z"];
         if i < ORIENTATION {
             format!("centre.{}", XYZ[i - CENTRE])
@@ -71,7 +71,7 @@ impl Layout {
     }
 
     /// The network node whose position component `i` is, if it is one.
-    pub fn node_of_component(&self, i: usize) -> Option<usize> {
+    pub(crate) fn node_of_component(&self, i: usize) -> Option<usize> {
         (NODES..self.rest()).contains(&i).then(|| (i - NODES) / 3)
     }
 
@@ -102,13 +102,13 @@ impl<'a> State<'a> {
     }
 
     /// The body orientation q, normalized.
-    pub fn orientation(&self) -> DQuat {
+    pub(crate) fn orientation(&self) -> DQuat {
         let o = ORIENTATION;
         DQuat::from_xyzw(self.y[o], self.y[o + 1], self.y[o + 2], self.y[o + 3]).normalize()
     }
 
     /// The body orientation (normalized) and the swimmer-frame rotation R_F.
-    pub fn orientations(&self) -> (DQuat, DMat3) {
+    pub(crate) fn orientations(&self) -> (DQuat, DMat3) {
         let q = self.orientation();
         (
             q,
@@ -129,13 +129,13 @@ impl<'a> State<'a> {
     }
 
     /// The positions of all network nodes into `out` (resized).
-    pub fn nodes_into(&self, out: &mut Vec<DVec3>) {
+    pub(crate) fn nodes_into(&self, out: &mut Vec<DVec3>) {
         out.clear();
         out.extend((0..self.layout.nodes).map(|k| self.node(k)));
     }
 
     /// The current rest lengths ℓ of the links.
-    pub fn rest_lengths(&self) -> &'a [f64] {
+    pub(crate) fn rest_lengths(&self) -> &'a [f64] {
         &self.y[self.layout.rest()..self.layout.dim()]
     }
 }

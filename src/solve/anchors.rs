@@ -52,7 +52,7 @@ pub enum AnchorSolverChoice {
 
 impl AnchorSolverChoice {
     /// Bytes of the dense factors for `anchors` anchors.
-    pub fn dense_bytes(anchors: usize) -> f64 {
+    pub(crate) fn dense_bytes(anchors: usize) -> f64 {
         let n = 3.0 * anchors as f64;
         8.0 * n * n
     }

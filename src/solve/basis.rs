@@ -69,7 +69,7 @@ impl AnchorReach {
     /// rings of `ANGLES` at axial offsets spaced by `STEP` times their distance from the
     /// origin (the farther, the smoother the field and the sparser the rings), over `axial`
     /// widened by the radius at both ends.
-    pub fn samples(&self, axis: DVec3) -> Vec<DVec3> {
+    pub(crate) fn samples(&self, axis: DVec3) -> Vec<DVec3> {
         let (e2, e3) = axis.any_orthonormal_pair();
         let angles = ANGLES;
         // A field from just beyond the ends is made of samples around it: go one radius on.
@@ -179,7 +179,7 @@ impl AnchorBasis {
     /// Add the swimmer's response to the background change `du` (at the nodes) to `x`, if
     /// the basis holds `du` to within `allowed` (absolute, in norm). Returns whether it did;
     /// `x` is left alone otherwise.
-    pub fn correct(&self, du: &[DVec3], allowed: f64, x: &mut [f64]) -> bool {
+    pub(crate) fn correct(&self, du: &[DVec3], allowed: f64, x: &mut [f64]) -> bool {
         let n3 = self.q.nrows();
         assert_eq!(3 * du.len(), n3, "one velocity per swimmer node");
         let flat: Vec<f64> = du.iter().flat_map(|u| u.to_array()).collect();

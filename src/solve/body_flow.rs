@@ -154,7 +154,7 @@ impl NodeImages {
     }
 
     /// out[i] += Σ_k w_k u_r,k(targets[i]) (targets relative to the body's centre).
-    pub fn add_velocities(&self, targets: &[DVec3], out: &mut [DVec3]) {
+    pub(crate) fn add_velocities(&self, targets: &[DVec3], out: &mut [DVec3]) {
         assert_eq!(targets.len(), out.len(), "one output per target");
         if self.sources.is_empty() {
             return;

@@ -111,7 +111,7 @@ pub enum AnchorFlow {
 
 impl AnchorFlow {
     /// Whether free nodes feel the anchors' flow.
-    pub fn reaches_free_nodes(self) -> bool {
+    pub(crate) fn reaches_free_nodes(self) -> bool {
         self == AnchorFlow::All
     }
 }
@@ -146,7 +146,7 @@ pub enum NodeForces<'a> {
 impl InstantState<'_> {
     /// g + f_R at every node in the lab frame and Σ f_R, made on the host where the
     /// evaluator was to make them.
-    pub fn host_forces(&self) -> (std::borrow::Cow<'_, [DVec3]>, DVec3) {
+    pub(crate) fn host_forces(&self) -> (std::borrow::Cow<'_, [DVec3]>, DVec3) {
         match &self.forces {
             NodeForces::Host {
                 force,

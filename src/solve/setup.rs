@@ -157,7 +157,7 @@ impl CoupledSystem {
     }
 
     /// Where the coupling sweeps run: "device" or "host".
-    pub fn sweeps_name(&self) -> &'static str {
+    pub(crate) fn sweeps_name(&self) -> &'static str {
         if self.device_sweeps {
             "device"
         } else {
@@ -166,7 +166,7 @@ impl CoupledSystem {
     }
 
     /// How the anchor block is solved ("none" without anchors).
-    pub fn anchor_solver_name(&self) -> String {
+    pub(crate) fn anchor_solver_name(&self) -> String {
         self.anchor_solver
             .as_ref()
             .map_or_else(|| "none (no anchors)".into(), AnchorSolver::name)

@@ -35,7 +35,7 @@ fn flatten(prefix: &str, v: &Value, out: &mut Vec<(String, String)>) {
 }
 
 /// A summary's fields as (key, text), keys sorted.
-pub fn summary_fields(s: &Summary) -> Vec<(String, String)> {
+pub(crate) fn summary_fields(s: &Summary) -> Vec<(String, String)> {
     let v = serde_json::to_value(s).expect("a summary always serializes");
     let mut out = Vec::new();
     flatten("", &v, &mut out);

@@ -68,7 +68,7 @@ fn err(file: &Path, message: impl Into<String>) -> Error {
 
 /// A value as written in ids, manifests and tables: numbers in their shortest form, `inf`,
 /// booleans, strings without quotes.
-pub fn value_text(v: &Value) -> String {
+pub(crate) fn value_text(v: &Value) -> String {
     match v {
         Value::Float(f) if f.is_infinite() => {
             if *f > 0.0 {

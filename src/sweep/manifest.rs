@@ -53,7 +53,7 @@ pub fn case_dir(out: &Path, id: &str) -> PathBuf {
 }
 
 /// The status of the case in `dir`, with the failure's message, and its summary if any.
-pub fn case_status(dir: &Path) -> (CaseStatus, Option<String>, Option<Summary>) {
+pub(crate) fn case_status(dir: &Path) -> (CaseStatus, Option<String>, Option<Summary>) {
     if RunLock::holder(dir).is_some() {
         let s = Summary::read(&dir.join("summary.json")).ok();
         return (CaseStatus::Running, None, s);
@@ -128,7 +128,7 @@ impl Manifest {
         self
     }
 
-    pub fn to_csv(&self) -> String {
+    pub(crate) fn to_csv(&self) -> String {
         let mut head = vec!["index".to_string(), "id".into()];
         head.extend(self.keys.iter().cloned());
         head.extend(["status".into(), "message".into()]);
@@ -215,7 +215,7 @@ impl Manifest {
     }
 
     /// Whether this manifest lists the same cases as `other` (keys, ids and values).
-    pub fn same_cases(&self, other: &Manifest) -> std::result::Result<(), String> {
+    pub(crate) fn same_cases(&self, other: &Manifest) -> std::result::Result<(), String> {
         if self.keys != other.keys {
             return Err(format!(
                 "its swept keys are {} and the sweep file's {}",

@@ -50,7 +50,7 @@ fn bad(file: &Path, m: String) -> Error {
 }
 
 /// A SLURM time: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M`, `D-H:M:S`, digits only.
-pub fn valid_time(t: &str) -> bool {
+pub(crate) fn valid_time(t: &str) -> bool {
     let (days, rest) = match t.split_once('-') {
         Some((d, r)) => (Some(d), r),
         None => (None, t),
@@ -63,7 +63,7 @@ pub fn valid_time(t: &str) -> bool {
 }
 
 impl SlurmOptions {
-    pub fn from_value(v: &Value, file: &Path) -> Result<Self> {
+    pub(crate) fn from_value(v: &Value, file: &Path) -> Result<Self> {
         let t = v
             .as_table()
             .ok_or_else(|| bad(file, "slurm: expected a table".into()))?;
@@ -138,7 +138,7 @@ impl SlurmOptions {
 }
 
 /// A path quoted for bash.
-pub fn shell_quote(p: &Path) -> String {
+pub(crate) fn shell_quote(p: &Path) -> String {
     format!("'{}'", p.display().to_string().replace('\'', r"'\''"))
 }
 

@@ -15,7 +15,7 @@ pub struct Block {
 }
 
 /// Per node, the far-rule points of its elements with coefficient w_q J_q N_k(q).
-pub fn node_points(surface: &Surface) -> (Vec<u32>, Vec<f64>) {
+pub(crate) fn node_points(surface: &Surface) -> (Vec<u32>, Vec<f64>) {
     let nn = surface.mesh.nodes.len();
     let shapes = far_shapes();
     let mut per_node: Vec<Vec<[f64; 4]>> = vec![Vec::new(); nn];

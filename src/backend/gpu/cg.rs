@@ -110,7 +110,7 @@ impl DeviceCg {
     }
 
     /// Whether a solve of `n` unknowns fits (the sums of one product in one dispatch).
-    pub fn fits(n: usize) -> bool {
+    pub(crate) fn fits(n: usize) -> bool {
         (1..=SOURCES_PER_DISPATCH).contains(&n)
     }
 

@@ -68,7 +68,7 @@ impl Precision {
         }
     }
     /// Points or vectors as the kernels read them: 4 values each (x, y, z, 0).
-    pub fn packed(self, v: &[DVec3]) -> Vec<u8> {
+    pub(crate) fn packed(self, v: &[DVec3]) -> Vec<u8> {
         let mut out = Vec::with_capacity(4 * self.size() * v.len());
         for q in v {
             for c in [q.x, q.y, q.z, 0.0] {
@@ -431,7 +431,7 @@ impl GpuDevice {
     /// it is exact; a new buffer per upload (never one that a handle taken earlier may still
     /// bind), the least recently used dropped beyond [`RESIDENT_ENTRIES`] or
     /// [`RESIDENT_BYTES`].
-    pub fn resident(&self, bytes: &[u8]) -> Kept {
+    pub(crate) fn resident(&self, bytes: &[u8]) -> Kept {
         let size = (bytes.len() as u64).max(16).div_ceil(16) * 16;
         let mut guard = self.resident.lock().unwrap_or_else(|e| e.into_inner());
         let (clock, kept) = &mut *guard;
@@ -485,7 +485,7 @@ impl GpuDevice {
 
     /// A read-only storage buffer holding `bytes` (padded to 16) for the rest of the run,
     /// outside the pool and the kept uploads (the coupling's inverses, uploaded once).
-    pub fn persistent(&self, bytes: &[u8]) -> Kept {
+    pub(crate) fn persistent(&self, bytes: &[u8]) -> Kept {
         let size = (bytes.len() as u64).max(16).div_ceil(16) * 16;
         let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("swimnet persistent"),
@@ -516,18 +516,18 @@ impl GpuDevice {
         }
     }
 
-    pub fn is_lost(&self) -> bool {
+    pub(crate) fn is_lost(&self) -> bool {
         self.lost.load(Ordering::SeqCst)
     }
 
     /// The largest storage binding, in bytes (also bounded by the largest buffer).
-    pub fn max_binding(&self) -> u64 {
+    pub(crate) fn max_binding(&self) -> u64 {
         self.limits
             .max_storage_buffer_binding_size
             .min(self.limits.max_buffer_size)
     }
 
-    pub fn pipeline(&self, label: &str, source: &str) -> wgpu::ComputePipeline {
+    pub(crate) fn pipeline(&self, label: &str, source: &str) -> wgpu::ComputePipeline {
         let text = self.precision.shader(source);
         let module = self
             .device
@@ -583,14 +583,14 @@ impl GpuDevice {
 
     /// Several dispatches, in order, each with its kernel and bindings, in one submission;
     /// then `out_size` bytes of `out` read back.
-    pub fn run_passes(&self, passes: &[Pass], out: &Slot, out_size: u64) -> Result<Vec<u8>> {
+    pub(crate) fn run_passes(&self, passes: &[Pass], out: &Slot, out_size: u64) -> Result<Vec<u8>> {
         let mut data = self.run_passes_reading(passes, &[(out, out_size)])?;
         Ok(data.pop().expect("one read-back"))
     }
 
     /// Several dispatches, in order, in one submission; then the first bytes of each of
     /// `reads` read back (in that order).
-    pub fn run_passes_reading(
+    pub(crate) fn run_passes_reading(
         &self,
         passes: &[Pass],
         reads: &[(&Slot, u64)],
@@ -623,7 +623,7 @@ impl GpuDevice {
     }
 
     /// A bind group of `layout` with `buffers` bound in order (each at its size in use).
-    pub fn bind_group(
+    pub(crate) fn bind_group(
         &self,
         layout: &wgpu::BindGroupLayout,
         buffers: &[&dyn Bindable],
@@ -652,7 +652,7 @@ impl GpuDevice {
 
     /// Submit `enc` (one submission), after copying the first `size` bytes of each buffer in
     /// `reads` to a staging buffer; wait, and return those bytes.
-    pub fn submit_and_read(
+    pub(crate) fn submit_and_read(
         &self,
         mut enc: wgpu::CommandEncoder,
         reads: &[(&wgpu::Buffer, u64)],

@@ -116,7 +116,7 @@ pub struct FarTables<'a> {
 
 impl FarTables<'_> {
     /// The bindings of one expansion of `density` into `forces`.
-    pub fn bindings<'b>(
+    pub(crate) fn bindings<'b>(
         &'b self,
         density: &'b dyn Bindable,
         forces: &'b dyn Bindable,
