@@ -76,6 +76,42 @@ impl GpuEvaluator {
         }
     }
 
+    /// `work` on the device, unless the device has failed: its value, or None — the caller
+    /// then does it on the CPU — when the device has failed before or fails now (any error
+    /// of `work` counts as the device's, said once on stderr).
+    fn on_device<T>(&self, what: &str, work: impl FnOnce() -> Result<T>) -> Option<T> {
+        if self.has_failed() {
+            return None;
+        }
+        match work() {
+            Ok(v) => Some(v),
+            Err(e) => {
+                self.fail(what, e);
+                None
+            }
+        }
+    }
+
+    /// As [`GpuEvaluator::on_device`] for work whose own errors (not the device's: a solve
+    /// that does not converge) are the caller's: those are returned, a GPU error falls back.
+    fn on_device_or_err<T>(
+        &self,
+        what: &str,
+        work: impl FnOnce() -> Result<T>,
+    ) -> Option<Result<T>> {
+        if self.has_failed() {
+            return None;
+        }
+        match work() {
+            Ok(v) => Some(Ok(v)),
+            Err(e @ crate::Error::Gpu(_)) => {
+                self.fail(what, e);
+                None
+            }
+            Err(e) => Some(Err(e)),
+        }
+    }
+
     /// The sweeps (or, without `decide`, the anchor half of one) on the device, where the
     /// inverses are kept, they fit this problem and no anchor is near the surface.
     fn sweep_on_device(
@@ -103,23 +139,18 @@ impl GpuEvaluator {
                 return None;
             }
         }
-        match sweep.run(
-            &self.device,
-            &self.point_sums,
-            &self.far_forces,
-            ops,
-            problem,
-            x,
-            fa,
-            decide,
-        ) {
-            Ok(()) => Some(Ok(())),
-            Err(e @ crate::Error::Gpu(_)) => {
-                self.fail("coupling sweeps", e);
-                None
-            }
-            Err(e) => Some(Err(e)),
-        }
+        self.on_device_or_err("coupling sweeps", || {
+            sweep.run(
+                &self.device,
+                &self.point_sums,
+                &self.far_forces,
+                ops,
+                problem,
+                x,
+                fa,
+                decide,
+            )
+        })
     }
 
     /// The far rule of every element at every target, on the device: the nodal density goes
@@ -189,8 +220,8 @@ impl Evaluator for GpuEvaluator {
         viscosity: f64,
         out: &mut [DVec3],
     ) {
-        if !self.has_failed() {
-            match self.point_sums.run(
+        let done = self.on_device("point sums", || {
+            self.point_sums.run(
                 &self.device,
                 targets,
                 sources,
@@ -198,10 +229,10 @@ impl Evaluator for GpuEvaluator {
                 epsilon,
                 prefactor(viscosity),
                 out,
-            ) {
-                Ok(_) => return,
-                Err(e) => self.fail("point sums", e),
-            }
+            )
+        });
+        if done.is_some() {
+            return;
         }
         self.cpu
             .point_velocities(targets, sources, forces, epsilon, viscosity, out)
@@ -241,26 +272,23 @@ impl Evaluator for GpuEvaluator {
         if !fits {
             return None;
         }
-        match self.point_sums.run(
-            &self.device,
-            targets,
-            sources,
-            Forces::Network {
-                kernels,
-                kept,
-                inputs: forces,
-                anchor_force,
-            },
-            epsilon,
-            prefactor(viscosity),
-            out,
-        ) {
-            Ok(total) => Some(Ok(total.expect("the network's sum returns Σ f_R"))),
-            Err(e) => {
-                self.fail("network forces", e);
-                None
-            }
-        }
+        self.on_device("network forces", || {
+            self.point_sums.run(
+                &self.device,
+                targets,
+                sources,
+                Forces::Network {
+                    kernels,
+                    kept,
+                    inputs: forces,
+                    anchor_force,
+                },
+                epsilon,
+                prefactor(viscosity),
+                out,
+            )
+        })
+        .map(|total| Ok(total.expect("the network's sum returns Σ f_R")))
     }
 
     fn iterates_on_hardware(&self) -> bool {
@@ -285,28 +313,24 @@ impl Evaluator for GpuEvaluator {
             return None;
         }
         let batch = self.cg_batch.load(Ordering::Relaxed);
-        match cg.solve(
-            &self.device,
-            &self.point_sums,
-            points,
-            epsilon,
-            prefactor(viscosity),
-            b,
-            x,
-            tolerance,
-            max_iterations,
-            batch,
-        ) {
-            Ok(n) => {
-                self.cg_batch.store(n + 1, Ordering::Relaxed);
-                Some(Ok(n))
-            }
-            Err(e @ crate::Error::Gpu(_)) => {
-                self.fail("conjugate gradients", e);
-                None
-            }
-            Err(e) => Some(Err(e)),
+        let solved = self.on_device_or_err("conjugate gradients", || {
+            cg.solve(
+                &self.device,
+                &self.point_sums,
+                points,
+                epsilon,
+                prefactor(viscosity),
+                b,
+                x,
+                tolerance,
+                max_iterations,
+                batch,
+            )
+        });
+        if let Some(Ok(n)) = solved {
+            self.cg_batch.store(n + 1, Ordering::Relaxed);
         }
+        solved
     }
 
     fn sweeps_coupling(&self) -> bool {
@@ -372,19 +396,13 @@ impl Evaluator for GpuEvaluator {
         viscosity: f64,
         out: &mut [DVec3],
     ) {
-        if self.has_failed() {
+        let far = self.on_device("surface sums", || {
+            self.surface_far(targets, surface, density, epsilon, viscosity, out)
+        });
+        if far.is_none() {
             return self
                 .cpu
                 .surface_velocities(targets, surface, density, epsilon, viscosity, out);
-        }
-        match self.surface_far(targets, surface, density, epsilon, viscosity, out) {
-            Ok(()) => {}
-            Err(e) => {
-                self.fail("surface sums", e);
-                return self
-                    .cpu
-                    .surface_velocities(targets, surface, density, epsilon, viscosity, out);
-            }
         }
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
@@ -422,21 +440,16 @@ impl Evaluator for GpuEvaluator {
         out: &mut [f64],
         ld: usize,
     ) {
-        if self.has_failed() {
-            return self
-                .cpu
-                .assemble(targets, surface, epsilon, viscosity, out, ld);
-        }
         let pts: Vec<DVec3> = match targets {
             Targets::SurfaceNodes => surface.mesh.nodes.clone(),
             Targets::Points(p) => p.to_vec(),
         };
         let c = prefactor(viscosity);
-        if let Err(e) = self
-            .block
-            .run(&self.device, &pts, surface, epsilon, c, out, ld)
-        {
-            self.fail("block assembly", e);
+        let far = self.on_device("block assembly", || {
+            self.block
+                .run(&self.device, &pts, surface, epsilon, c, out, ld)
+        });
+        if far.is_none() {
             return self
                 .cpu
                 .assemble(targets, surface, epsilon, viscosity, out, ld);
