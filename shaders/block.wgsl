@@ -19,7 +19,7 @@ struct Params {
 @group(0) @binding(3) var<storage, read> points: array<real>;         // 4 per point: ξ, c
 @group(0) @binding(4) var<storage, read_write> block: array<real>;    // 9 per (target, node)
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n = gid.x;
     let i = gid.y;

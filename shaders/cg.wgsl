@@ -25,8 +25,7 @@ struct Params {
 @group(0) @binding(5) var<storage, read_write> ap: array<real>;
 @group(0) @binding(6) var<storage, read_write> s: array<real>;
 
-const WG: u32 = 256u;
-var<workgroup> partial: array<real, 256>;
+var<workgroup> partial: array<real, WG_WIDE>;
 
 fn load_b(i: u32) -> vec3<real> {
     return vec3<real>(b[4u * i], b[4u * i + 1u], b[4u * i + 2u]);
@@ -65,7 +64,7 @@ fn store_p(i: u32, v: vec3<real>) {
 // The workgroup's threads hold their parts in `partial`; thread 0 gets the total.
 fn reduce(lid: u32) -> real {
     workgroupBarrier();
-    for (var half = WG / 2u; half > 0u; half = half / 2u) {
+    for (var half = WG_WIDE / 2u; half > 0u; half = half / 2u) {
         if lid < half {
             partial[lid] += partial[lid + half];
         }
@@ -77,7 +76,7 @@ fn reduce(lid: u32) -> real {
 // r·r, summed by the workgroup (thread 0 gets it).
 fn residual_squared(lid: u32) -> real {
     var acc = real(0.0);
-    for (var i = lid; i < params.n; i += WG) {
+    for (var i = lid; i < params.n; i += WG_WIDE) {
         let ri = load_r(i);
         acc += dot(ri, ri);
     }
@@ -86,7 +85,7 @@ fn residual_squared(lid: u32) -> real {
 }
 
 // r = b − A x (A x already in ap), p = r.
-@compute @workgroup_size(256)
+@compute @workgroup_size(WG_WIDE)
 fn start(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if i < params.n {
@@ -97,7 +96,7 @@ fn start(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 // rr = r·r of the starting residual; stopped at once if |r| ≤ target.
-@compute @workgroup_size(256)
+@compute @workgroup_size(WG_WIDE)
 fn start_norm(@builtin(local_invocation_id) lid: vec3<u32>) {
     let total = residual_squared(lid.x);
     if lid.x == 0u {
@@ -113,10 +112,10 @@ fn start_norm(@builtin(local_invocation_id) lid: vec3<u32>) {
 }
 
 // pᵀAp (after A p into ap); a breakdown stops the iteration.
-@compute @workgroup_size(256)
+@compute @workgroup_size(WG_WIDE)
 fn curvature(@builtin(local_invocation_id) lid: vec3<u32>) {
     var acc = real(0.0);
-    for (var i = lid.x; i < params.n; i += WG) {
+    for (var i = lid.x; i < params.n; i += WG_WIDE) {
         acc += dot(load_p(i), load_ap(i));
     }
     partial[lid.x] = acc;
@@ -131,7 +130,7 @@ fn curvature(@builtin(local_invocation_id) lid: vec3<u32>) {
 }
 
 // x += α p, r −= α A p, α = rr / pᵀAp.
-@compute @workgroup_size(256)
+@compute @workgroup_size(WG_WIDE)
 fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if i < params.n && s[3] == 0.0 {
@@ -142,7 +141,7 @@ fn advance(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 // The new r·r: one more iteration made; stop if |r| ≤ target, else β = rr_new / rr.
-@compute @workgroup_size(256)
+@compute @workgroup_size(WG_WIDE)
 fn residual(@builtin(local_invocation_id) lid: vec3<u32>) {
     let total = residual_squared(lid.x);
     if lid.x == 0u && s[3] == 0.0 {
@@ -157,7 +156,7 @@ fn residual(@builtin(local_invocation_id) lid: vec3<u32>) {
 }
 
 // p = r + β p.
-@compute @workgroup_size(256)
+@compute @workgroup_size(WG_WIDE)
 fn direction(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if i < params.n && s[3] == 0.0 {

@@ -22,7 +22,7 @@ struct Params {
 // 4 reals per far-rule point (element e, point q at 7 e + q)
 @group(0) @binding(5) var<storage, read_write> forces: array<real>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if i >= 7u * params.n_elements {

@@ -15,10 +15,9 @@ struct Params {
 @group(0) @binding(2) var<storage, read> x: array<real>;
 @group(0) @binding(3) var<storage, read_write> y: array<real>;
 
-const WG: u32 = 64u;
-var<workgroup> partial: array<real, 64>;
+var<workgroup> partial: array<real, WG>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let r = wid.x;
     // r is the same for the whole workgroup, so every thread reaches the barriers.

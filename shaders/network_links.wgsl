@@ -30,7 +30,7 @@ fn position(k: u32) -> vec3<real> {
     return vec3<real>(positions[4u * k], positions[4u * k + 1u], positions[4u * k + 2u]);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let l = gid.x;
     if l >= params.n_links {

@@ -37,7 +37,7 @@ struct Params {
 // 4 reals per workgroup: Σ f_R over its nodes
 @group(0) @binding(7) var<storage, read_write> partials: array<real>;
 
-var<workgroup> part: array<vec3<real>, 64>;
+var<workgroup> part: array<vec3<real>, WG>;
 
 const NO_ANCHOR: u32 = 0xffffffffu;
 const SIGN_BIT: u32 = 0x80000000u;
@@ -94,7 +94,7 @@ fn link_vector(e: u32) -> vec3<real> {
     return v;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(
     @builtin(global_invocation_id) gid: vec3<u32>,
     @builtin(local_invocation_index) li: u32,

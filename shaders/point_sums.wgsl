@@ -23,11 +23,10 @@ struct Params {
 // 4 reals per target
 @group(0) @binding(4) var<storage, read_write> velocities: array<real>;
 
-const WG: u32 = 64u;
-var<workgroup> tile_pos: array<vec3<real>, 64>;
-var<workgroup> tile_force: array<vec3<real>, 64>;
+var<workgroup> tile_pos: array<vec3<real>, WG>;
+var<workgroup> tile_force: array<vec3<real>, WG>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_id) lid: vec3<u32>) {
     let i = gid.x;
     let in_range = i < params.n_targets;

@@ -13,7 +13,7 @@ struct Params {
 @group(0) @binding(1) var<storage, read> u: array<real>;
 @group(0) @binding(2) var<storage, read_write> db: array<real>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
     if i >= params.dim {

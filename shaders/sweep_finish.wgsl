@@ -15,7 +15,7 @@ struct Params {
 @group(0) @binding(3) var<storage, read_write> fa: array<real>;
 @group(0) @binding(4) var<storage, read_write> dfa: array<real>;
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let k = gid.x;
     if k >= params.n {

@@ -14,15 +14,14 @@ struct Params {
 @group(0) @binding(2) var<storage, read> dfa: array<real>;
 @group(0) @binding(3) var<storage, read_write> s: array<real>;
 
-const WG: u32 = 256u;
-var<workgroup> diff: array<real, 256>;
-var<workgroup> norm: array<real, 256>;
+var<workgroup> diff: array<real, WG_WIDE>;
+var<workgroup> norm: array<real, WG_WIDE>;
 
-@compute @workgroup_size(256)
+@compute @workgroup_size(WG_WIDE)
 fn main(@builtin(local_invocation_id) lid: vec3<u32>) {
     var a = real(0.0);
     var b = real(0.0);
-    for (var k = lid.x; k < params.n; k += WG) {
+    for (var k = lid.x; k < params.n; k += WG_WIDE) {
         let d = vec3<real>(dfa[4u * k], dfa[4u * k + 1u], dfa[4u * k + 2u]);
         let f = vec3<real>(fa[4u * k], fa[4u * k + 1u], fa[4u * k + 2u]);
         a += dot(d, d);
@@ -31,7 +30,7 @@ fn main(@builtin(local_invocation_id) lid: vec3<u32>) {
     diff[lid.x] = a;
     norm[lid.x] = b;
     workgroupBarrier();
-    for (var half = WG / 2u; half > 0u; half = half / 2u) {
+    for (var half = WG_WIDE / 2u; half > 0u; half = half / 2u) {
         if lid.x < half {
             diff[lid.x] += diff[lid.x + half];
             norm[lid.x] += norm[lid.x + half];

@@ -7,7 +7,7 @@ mod common;
 
 use glam::DVec3;
 use swimnet::backend::cpu::CpuEvaluator;
-use swimnet::backend::gpu::{choose, Choice, GpuDevice, GpuEvaluator, Precision};
+use swimnet::backend::gpu::{choose, Choice, GpuDevice, GpuEvaluator, GpuParams, Precision};
 use swimnet::backend::{Evaluator, Targets};
 use swimnet::config::{Config, LoadedConfig};
 use swimnet::ode::Rhs;
@@ -29,13 +29,19 @@ fn lavapipe_installed() -> bool {
 /// The GPU evaluator in precision `p`, or None (with the reason printed) when the tests
 /// cannot run here.
 fn gpu(p: Precision) -> Option<GpuEvaluator> {
+    gpu_with(p, GpuParams::default())
+}
+
+/// [`gpu`] with the kernels' sizes `params`.
+fn gpu_with(p: Precision, params: GpuParams) -> Option<GpuEvaluator> {
     match choose(Choice::Any) {
         Some((adapter, s)) => {
             if p == Precision::F64 && !s.shader_f64 {
                 eprintln!("skipped: the adapter {} has no SHADER_F64", s.name);
                 return None;
             }
-            let dev = GpuDevice::open(&adapter, s, Some(p)).expect("the adapter opens");
+            let dev =
+                GpuDevice::open_with(&adapter, s, Some(p), params).expect("the adapter opens");
             Some(GpuEvaluator::new(dev))
         }
         None => {
@@ -72,7 +78,11 @@ fn random_points(n: usize, seed: u64, scale: f64) -> Vec<DVec3> {
 }
 
 fn point_sums(p: Precision) {
-    let Some(g) = gpu(p) else { return };
+    point_sums_with(p, GpuParams::default())
+}
+
+fn point_sums_with(p: Precision, params: GpuParams) {
+    let Some(g) = gpu_with(p, params) else { return };
     // more targets and sources than one workgroup tile, not multiples of it
     let targets = random_points(1000, 1, 4.0);
     let mut sources = random_points(1501, 2, 4.0);
@@ -139,7 +149,11 @@ fn coarse() -> (swimnet::bem::swimmer::SwimmerModel, Vec<DVec3>) {
 }
 
 fn surface_sums(p: Precision) {
-    let Some(g) = gpu(p) else { return };
+    surface_sums_with(p, GpuParams::default())
+}
+
+fn surface_sums_with(p: Precision, params: GpuParams) {
+    let Some(g) = gpu_with(p, params) else { return };
     let (m, traction) = coarse();
     let s = &m.surface;
     // far targets, and near ones just off the surface (0.002–0.05 μm along the normal)
@@ -681,7 +695,40 @@ fn coupled_right_hand_side_on_the_gpu_matches_the_cpu() {
 /// started from a guess; and the host's error when the iteration limit is too low.
 #[test]
 fn conjugate_gradients_on_the_device_match_the_host() {
-    let Some(g) = gpu(Precision::F64) else {
+    conjugate_gradients_with(GpuParams::default());
+}
+
+/// The kernels with shrunken workgroups (8 and 32 instead of 64 and 256): the tiles of the
+/// point sums and the reductions of the conjugate gradients run many times on these inputs,
+/// and must give the CPU's numbers as the default sizes do.
+#[test]
+fn the_kernels_with_small_workgroups_match_the_cpu() {
+    let small = GpuParams {
+        workgroup: 8,
+        wide: 32,
+    };
+    point_sums_with(Precision::F64, small);
+    point_sums_with(Precision::F32, small);
+    surface_sums_with(Precision::F64, small);
+    conjugate_gradients_with(small);
+    if let Some((adapter, s)) = choose(Choice::Any) {
+        let bad = GpuParams {
+            workgroup: 48,
+            wide: 256,
+        };
+        let e = GpuDevice::open_with(&adapter, s, None, bad)
+            .err()
+            .expect("a workgroup of 48 is refused")
+            .to_string();
+        assert!(
+            e.contains("GpuParams") && e.contains("powers of two"),
+            "{e}"
+        );
+    }
+}
+
+fn conjugate_gradients_with(params: GpuParams) {
+    let Some(g) = gpu_with(Precision::F64, params) else {
         return;
     };
     let mut r = SplitMix64::new(5);

@@ -8,7 +8,6 @@ use crate::error::Result;
 use crate::surface::{far_shapes, Surface};
 
 pub const SOURCE: &str = include_str!("../../../shaders/block.wgsl");
-const WG: usize = 64;
 
 pub struct Block {
     pipeline: wgpu::ComputePipeline,
@@ -81,7 +80,10 @@ impl Block {
                 epsilon * epsilon,
                 scale,
             ));
-            let groups = (nn.div_ceil(WG) as u32, (t1 - t0) as u32);
+            let groups = (
+                nn.div_ceil(dev.params.workgroup as usize) as u32,
+                (t1 - t0) as u32,
+            );
             let bytes = dev.run(
                 &self.pipeline,
                 &[&ubuf, &tbuf, &sbuf, &pbuf, &obuf],

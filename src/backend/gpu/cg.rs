@@ -14,10 +14,6 @@ use crate::error::{Error, Result};
 
 pub const SOURCE: &str = include_str!("../../../shaders/cg.wgsl");
 
-/// Workgroup sizes of shaders/cg.wgsl and shaders/point_sums.wgsl.
-const WG: u32 = 256;
-const WG_SUMS: u32 = 64;
-
 /// Slots of the scalar buffer (shaders/cg.wgsl).
 const S_RR: usize = 0;
 const S_PAP: usize = 1;
@@ -181,8 +177,9 @@ impl DeviceCg {
             &self.layout,
             &[&cg_ubuf, &bbuf, &xbuf, &rbuf, &pbuf, &apbuf, &sbuf],
         );
-        let sums_groups = (n as u32).div_ceil(WG_SUMS);
-        let vec_groups = (n as u32).div_ceil(WG);
+        // The point sums' workgroup (WG), and the vector kernels' (WG_WIDE).
+        let sums_groups = (n as u32).div_ceil(dev.params.workgroup);
+        let vec_groups = (n as u32).div_ceil(dev.params.wide);
         let mut first = true;
         let mut made = 0;
         loop {

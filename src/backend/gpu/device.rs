@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use super::adapter::AdapterSummary;
 use super::pool::{Bindable, Pass, Resident, Slot};
-use super::precision::Precision;
+use super::precision::{GpuParams, Precision};
 use crate::error::{Error, Result};
 
 /// An opened device with its kernels.
@@ -15,6 +15,8 @@ pub struct GpuDevice {
     pub queue: wgpu::Queue,
     pub adapter: AdapterSummary,
     pub precision: Precision,
+    /// The kernels' sizes (the prelude's WG, WG_WIDE).
+    pub params: GpuParams,
     pub limits: wgpu::Limits,
     pub(super) lost: Arc<AtomicBool>,
     /// Buffers kept for reuse (usage, buffer): a call takes what it needs and gives it back,
@@ -60,6 +62,26 @@ impl GpuDevice {
         summary: AdapterSummary,
         precision: Option<Precision>,
     ) -> Result<Self> {
+        Self::open_with(adapter, summary, precision, GpuParams::default())
+    }
+
+    /// [`GpuDevice::open`] with the kernels' sizes `params` (tests shrink them so that every
+    /// loop over tiles and every reduction runs many times on small inputs).
+    pub fn open_with(
+        adapter: &wgpu::Adapter,
+        summary: AdapterSummary,
+        precision: Option<Precision>,
+        params: GpuParams,
+    ) -> Result<Self> {
+        if !params.valid() {
+            return Err(Error::invalid(
+                "GpuParams",
+                format!(
+                    "workgroup {} and wide {}: expected powers of two from 2 to 256",
+                    params.workgroup, params.wide
+                ),
+            ));
+        }
         let precision = match precision {
             Some(Precision::F64) if !summary.shader_f64 => {
                 return Err(Error::invalid(
@@ -97,6 +119,7 @@ impl GpuDevice {
             queue,
             adapter: summary,
             precision,
+            params,
             limits,
             lost,
             pool: std::sync::Mutex::new(Vec::new()),
@@ -130,7 +153,7 @@ impl GpuDevice {
     }
 
     pub(crate) fn pipeline(&self, label: &str, source: &str) -> wgpu::ComputePipeline {
-        let text = self.precision.shader(source);
+        let text = self.precision.shader_with(source, &self.params);
         let module = self
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {

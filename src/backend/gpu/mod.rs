@@ -35,4 +35,4 @@ pub use adapter::{adapters, choose, AdapterSummary, Choice};
 pub use device::{GpuDevice, Transfers};
 pub use evaluator::GpuEvaluator;
 pub use pool::{Bindable, Kept, Pass, Slot, SlotPart};
-pub use precision::{params, Precision, PRELUDE};
+pub use precision::{params, GpuParams, Precision, PRELUDE};

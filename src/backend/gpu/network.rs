@@ -18,7 +18,6 @@ use crate::network::Network;
 
 pub const LINKS_SOURCE: &str = include_str!("../../../shaders/network_links.wgsl");
 pub const NODES_SOURCE: &str = include_str!("../../../shaders/network_nodes.wgsl");
-const WG: usize = 64;
 /// An adjacency entry's top bit: the node is the link's j (its force counts with −).
 const SIGN_BIT: u32 = 0x8000_0000;
 const NO_ANCHOR: u32 = u32::MAX;
@@ -48,7 +47,8 @@ impl DeviceNetwork {
     pub fn upload(dev: &GpuDevice, network: &Network, anchors: &[usize]) -> Option<Self> {
         let (n, nl) = (network.node_count(), network.links.len());
         let max = dev.max_binding();
-        let groups = u64::from(dev.limits.max_compute_workgroups_per_dimension) * WG as u64;
+        let groups = u64::from(dev.limits.max_compute_workgroups_per_dimension)
+            * u64::from(dev.params.workgroup);
         let entries = 4 * nl + n + 1;
         if n == 0
             || nl as u64 >= u64::from(SIGN_BIT)
@@ -111,13 +111,16 @@ impl DeviceNetwork {
 /// intact bits, the workgroups' sums).
 pub fn estimated_bytes(nodes: f64, links: f64) -> f64 {
     let tables = 4.0 * (4.0 * links + nodes + 1.0) + 8.0 * links + 4.0 * nodes;
-    let per_call = 32.0 * (links + nodes) + 8.0 * links + links / 8.0 + 32.0 * nodes / WG as f64;
+    let wg = f64::from(super::GpuParams::default().workgroup);
+    let per_call = 32.0 * (links + nodes) + 8.0 * links + links / 8.0 + 32.0 * nodes / wg;
     tables + per_call
 }
 
 /// One call's buffers: the params, the per-call inputs, the link forces, the node forces
 /// (bound by the point sums) and the workgroups' sums of f_R (read back).
 pub struct PreparedNetwork<'a> {
+    /// The kernels' workgroup (the device's WG).
+    wg: usize,
     kernels: &'a NetworkKernels,
     kept: &'a DeviceNetwork,
     link_params: Slot<'a>,
@@ -182,6 +185,7 @@ impl NetworkKernels {
         };
         let stride = 4 * p.size() as u64;
         PreparedNetwork {
+            wg: dev.params.workgroup as usize,
             kernels: self,
             kept,
             link_params: dev.uniform(&link_params),
@@ -194,7 +198,7 @@ impl NetworkKernels {
             anchor_force: dev.storage(&anchor_bytes),
             link_force: dev.output(nl.max(1) as u64 * stride),
             forces: dev.output(n as u64 * stride),
-            partials: dev.output(n.div_ceil(WG) as u64 * stride),
+            partials: dev.output(n.div_ceil(dev.params.workgroup as usize) as u64 * stride),
         }
     }
 }
@@ -221,7 +225,7 @@ impl PreparedNetwork<'_> {
                     &self.positions,
                     &self.link_force,
                 ],
-                (nl.div_ceil(WG).max(1) as u32, 1),
+                (nl.div_ceil(self.wg).max(1) as u32, 1),
             ),
             (
                 &self.kernels.nodes,
@@ -235,7 +239,7 @@ impl PreparedNetwork<'_> {
                     &self.forces,
                     &self.partials,
                 ],
-                (n.div_ceil(WG) as u32, 1),
+                (n.div_ceil(self.wg) as u32, 1),
             ),
         )
     }

@@ -11,7 +11,6 @@ use crate::error::Result;
 use crate::surface::{far_shapes, Surface};
 
 pub const SOURCE: &str = include_str!("../../../shaders/point_sums.wgsl");
-const WG: usize = 64;
 
 /// Sources per dispatch at most; the dispatches of one call add into the same velocities
 /// in one submission. Mesa's llvmpipe (lavapipe) ends any loop after 65 535 iterations of
@@ -167,7 +166,7 @@ impl FarForces {
             elements: dev.resident(bytemuck::cast_slice(&elements)),
             weights: dev.resident(&p.bytes(&weights)),
             shapes: dev.resident(&p.bytes(&shapes)),
-            groups: (7 * ne).div_ceil(WG) as u32,
+            groups: (7 * ne).div_ceil(dev.params.workgroup as usize) as u32,
         }
     }
 
@@ -229,12 +228,14 @@ impl PointSums {
         }
         let p = dev.precision;
         let max = dev.max_binding() as usize;
-        // A multiple of the tile, so that every chunk's part of the positions' buffer starts
-        // at an offset the device can bind (64 points: 1 or 2 KiB).
-        let src_chunk = (max / (4 * p.size())).clamp(WG, SOURCES_PER_DISPATCH) / WG * WG;
+        // A multiple of 64 points (and so of any smaller tile), so that every chunk's part of
+        // the positions' buffer starts at an offset the device can bind (1 or 2 KiB).
+        let wg = dev.params.workgroup as usize;
+        let align = wg.max(64);
+        let src_chunk = (max / (4 * p.size())).clamp(align, SOURCES_PER_DISPATCH) / align * align;
         let tgt_chunk = (max / (4 * p.size()))
-            .min(dev.limits.max_compute_workgroups_per_dimension as usize * WG)
-            .max(WG);
+            .min(dev.limits.max_compute_workgroups_per_dimension as usize * wg)
+            .max(wg);
         let stride = (4 * p.size()) as u64;
         let chunks = ranges(sources.len(), src_chunk);
         // The targets first: the sources' positions may be the beginning of their buffer
@@ -314,7 +315,7 @@ impl PointSums {
                 .zip(&parts)
                 .map(|(u, (y, f))| [u as &dyn Bindable, tbuf, y, f, &obuf])
                 .collect();
-            let groups = (t1 - t0).div_ceil(WG) as u32;
+            let groups = (t1 - t0).div_ceil(wg) as u32;
             let mut passes: Vec<Pass> = Vec::with_capacity(bindings.len() + 2);
             if let (Some(b), Some(prepared), true) = (&expand_bindings, &far, t0 == 0) {
                 passes.push((

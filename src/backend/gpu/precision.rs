@@ -31,11 +31,19 @@ impl Precision {
     /// type `real`, aliased to this precision, and the regularized Stokeslet) before the
     /// kernel's own `source`.
     pub fn shader(self, source: &str) -> String {
+        self.shader_with(source, &GpuParams::default())
+    }
+
+    /// A kernel's source with the prelude for this precision and the sizes of `params`.
+    pub fn shader_with(self, source: &str, params: &GpuParams) -> String {
         let prelude = match self {
             Precision::F32 => PRELUDE.to_string(),
             Precision::F64 => PRELUDE.replacen("alias real = f32;", "alias real = f64;", 1),
         };
-        format!("{prelude}\n{source}")
+        format!(
+            "{prelude}\n// GpuParams\nconst WG: u32 = {}u;\nconst WG_WIDE: u32 = {}u;\n\n{source}",
+            params.workgroup, params.wide
+        )
     }
     pub fn bytes(self, v: &[f64]) -> Vec<u8> {
         match self {
@@ -65,6 +73,35 @@ impl Precision {
             // The read-back buffer has no alignment guarantee: copy out unaligned.
             Precision::F64 => bytemuck::pod_collect_to_vec(b),
         }
+    }
+}
+
+/// The kernels' sizes, given to the WGSL as the prelude's constants `WG` (the workgroup of
+/// most kernels, and the tile of the point sums) and `WG_WIDE` (the reductions of the
+/// conjugate gradients and the sweeps' norms): one place for what the shaders and their
+/// wrappers must agree on, which tests can shrink.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GpuParams {
+    pub workgroup: u32,
+    pub wide: u32,
+}
+
+impl Default for GpuParams {
+    fn default() -> Self {
+        GpuParams {
+            workgroup: 64,
+            wide: 256,
+        }
+    }
+}
+
+impl GpuParams {
+    /// Both sizes powers of two (the reductions halve them) within the WebGPU limit of 256
+    /// invocations.
+    pub fn valid(&self) -> bool {
+        [self.workgroup, self.wide]
+            .iter()
+            .all(|&n| n.is_power_of_two() && (2..=256).contains(&n))
     }
 }
 

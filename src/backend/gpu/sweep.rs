@@ -28,8 +28,6 @@ use crate::backend::SweepProblem;
 use crate::error::{Error, Result};
 use crate::kernel::cortez2005::prefactor;
 
-const WG: usize = 64;
-
 /// A dense matrix kept on the device by blocks of rows, each within one binding and one
 /// dispatch dimension.
 pub struct DeviceMatrix {
@@ -94,8 +92,8 @@ fn counts(a: u32, b: u32, c: u32) -> Vec<u8> {
     [a, b, c, 0].iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
-fn groups(n: usize) -> (u32, u32) {
-    (n.div_ceil(WG) as u32, 1)
+fn groups(n: usize, wg: u32) -> (u32, u32) {
+    ((n as u32).div_ceil(wg), 1)
 }
 
 /// One dispatch of `pipeline` per set of bindings, the k-th with `groups(k)` workgroups.
@@ -186,6 +184,7 @@ impl DeviceSweep {
         fa: &mut [DVec3],
         mut decide: Option<&mut dyn FnMut(f64, f64) -> Result<bool>>,
     ) -> Result<()> {
+        let wg = dev.params.workgroup;
         if dev.is_lost() {
             return Err(Error::Gpu("the GPU device is lost".into()));
         }
@@ -305,27 +304,27 @@ impl DeviceSweep {
         let (anchors_m, swimmer_m) = (&ops.anchors, &ops.swimmer);
         let first_solve = || -> Vec<Pass> {
             let mut v: Vec<Pass> = Vec::new();
-            dispatches(&mut v, sums.pipeline(), &start_sums, |_| groups(ns));
-            v.push((&self.correct, &correct[..], groups(dim)));
-            v.push((&self.add, &start_add[..], groups(dim)));
+            dispatches(&mut v, sums.pipeline(), &start_sums, |_| groups(ns, wg));
+            v.push((&self.correct, &correct[..], groups(dim, wg)));
+            v.push((&self.add, &start_add[..], groups(dim, wg)));
             dispatches(&mut v, &self.gemv, &start_gemv, |k| rows(swimmer_m, k));
             v
         };
         let sweep = |j: usize| -> Vec<Pass> {
-            let mut v: Vec<Pass> = vec![(&self.pack, &pack[j][..], groups(ns))];
+            let mut v: Vec<Pass> = vec![(&self.pack, &pack[j][..], groups(ns, wg))];
             v.push((tables.pipeline, &expand[..], (tables.groups, 1)));
-            dispatches(&mut v, sums.pipeline(), &far_sums, |_| groups(na));
-            v.push((&self.anchor_rhs, &rhs[..], groups(na)));
+            dispatches(&mut v, sums.pipeline(), &far_sums, |_| groups(na, wg));
+            v.push((&self.anchor_rhs, &rhs[..], groups(na, wg)));
             dispatches(&mut v, &self.gemv, &gemv_a, |k| rows(anchors_m, k));
-            v.push((&self.finish, &finish[..], groups(na)));
+            v.push((&self.finish, &finish[..], groups(na, wg)));
             v.push((&self.norms, &norms[..], (1, 1)));
             if half {
                 return v;
             }
-            dispatches(&mut v, sums.pipeline(), &back_sums, |_| groups(ns));
-            v.push((&self.correct, &correct[..], groups(dim)));
+            dispatches(&mut v, sums.pipeline(), &back_sums, |_| groups(ns, wg));
+            v.push((&self.correct, &correct[..], groups(dim, wg)));
             dispatches(&mut v, &self.gemv, &gemv_s, |k| rows(swimmer_m, k));
-            v.push((&self.add, &add[j][..], groups(dim)));
+            v.push((&self.add, &add[j][..], groups(dim, wg)));
             v
         };
         let read_fa = |bytes: &[u8], fa: &mut [DVec3]| {
