@@ -4,7 +4,7 @@
 // `solve::anchors::conjugate_gradients`: stop when |r| ≤ target; the scalars live in `s`, so
 // that many iterations are encoded in one submission with nothing read back in between
 // (after the stop every kernel leaves the vectors alone). Vectors: 4 reals per anchor.
-// Dot products: one workgroup of 256, each thread a strided part, then a fixed tree, so the
+// Dot products: one workgroup of WG_WIDE (256 by default), each thread a strided part, then a fixed tree, so the
 // sums do not depend on timing.
 //
 // s: 0 rr (r·r of the current residual), 1 pᵀAp, 2 target, 3 done (1: stopped),

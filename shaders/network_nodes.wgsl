@@ -5,7 +5,7 @@
 //   g_k   = Σ_{links of k} ±g̃_l                      (+ where k is the link's i),
 //   f_R,k = −exp(−gap) · Σ_{links of k} min(±g̃_l · n, 0) · n   (0 where gap > 700 or r = 0),
 // written as g_k + f_R,k (plus f_A at an anchor, when asked) where the point sums read their
-// forces; and Σ f_R over each workgroup's 64 nodes (a fixed tree, so the same every time),
+// forces; and Σ f_R over each workgroup's WG nodes (a fixed tree, so the same every time),
 // which the host adds in order for the swimmer's force balance.
 // exp is the kernel's own (exp_real below): naga translates f64 exp wrongly (wgpu 6087).
 

@@ -1,5 +1,5 @@
 // A coupling sweep on the device (src/backend/gpu/sweep.rs): s[0] = |Δf_A|², s[1] = |f_A|²,
-// what the host's stop test reads. One workgroup of 256: each thread a strided part, then a
+// what the host's stop test reads. One workgroup of WG_WIDE (256): each thread a strided part, then a
 // fixed tree, so the sums do not depend on timing.
 
 struct Params {
