@@ -120,7 +120,8 @@ fn network_forces(c: &mut Criterion) {
         b.iter(|| net.known_forces(&pos, &rest, &rep, &mut lf, &mut fr, &mut out))
     });
     for (name, e) in backends() {
-        let Ok(Some(kept)) = e.keep_network(&net, &[]) else {
+        let Some(d) = e.device() else { continue };
+        let Ok(Some(kept)) = d.keep_network(&net, &[]) else {
             continue;
         };
         let forces = NetworkForces {
@@ -131,7 +132,7 @@ fn network_forces(c: &mut Criterion) {
             decay_length: delta,
         };
         g.bench_function(name.as_str(), |b| {
-            b.iter(|| e.network_velocities(&[], &pos, &forces, None, 0.0796, 1.0, &mut []))
+            b.iter(|| d.network_velocities(&[], &pos, &forces, None, 0.0796, 1.0, &mut []))
         });
     }
     g.finish();

@@ -8,7 +8,7 @@ mod common;
 use glam::DVec3;
 use swimnet::backend::cpu::CpuEvaluator;
 use swimnet::backend::gpu::{choose, Choice, GpuDevice, GpuEvaluator, GpuParams, Precision};
-use swimnet::backend::{Evaluator, Targets};
+use swimnet::backend::{DeviceCoupling, Evaluator, Targets};
 use swimnet::config::{Config, LoadedConfig};
 use swimnet::ode::Rhs;
 use swimnet::rng::SplitMix64;

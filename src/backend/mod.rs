@@ -132,7 +132,7 @@ impl Targets<'_> {
 }
 
 /// What the coupling sweeps need of one right-hand side, in the swimmer frame
-/// ([`Evaluator::coupling_sweeps`]).
+/// ([`DeviceCoupling::coupling_sweeps`]).
 pub struct SweepProblem<'a> {
     /// The swimmer's surface (its nodes carry the tractions of the unknowns).
     pub surface: &'a Surface,
@@ -149,10 +149,10 @@ pub struct SweepProblem<'a> {
 }
 
 /// What a device needs to make the network's node forces g + f_R itself (SPEC §4–5;
-/// [`Evaluator::network_velocities`]): the positions are the sums' sources, the nodes in the
+/// [`DeviceCoupling::network_velocities`]): the positions are the sums' sources, the nodes in the
 /// swimmer frame, which is centred on the body.
 pub struct NetworkForces<'a> {
-    /// The network's tables kept where the evaluator is ([`Evaluator::keep_network`]).
+    /// The network's tables kept where the evaluator is ([`DeviceCoupling::keep_network`]).
     pub kept: &'a KeptNetwork,
     /// The network (its links' intact flags are read at each call).
     pub network: &'a Network,
@@ -183,7 +183,7 @@ impl NetworkForces<'_> {
     }
 }
 
-/// A network's tables kept on a device for a run ([`Evaluator::keep_network`]); opaque.
+/// A network's tables kept on a device for a run ([`DeviceCoupling::keep_network`]); opaque.
 pub struct KeptNetwork {
     pub(crate) tables: Box<dyn std::any::Any + Send + Sync>,
     /// Bytes kept on the device.
@@ -228,6 +228,31 @@ pub trait Evaluator: Send + Sync {
         out: &mut [DVec3],
     );
 
+    /// The dense block B with u(target_i) = Σ_n B[3i+a, 3n+b] f_n[b], written row-major into
+    /// `out` with leading dimension `ld` ≥ 3·nodes (rows 3 per target). Entries outside the
+    /// block's columns are left alone.
+    fn assemble(
+        &self,
+        targets: Targets,
+        surface: &Surface,
+        epsilon: f64,
+        viscosity: f64,
+        out: &mut [f64],
+        ld: usize,
+    );
+
+    /// The parts only a device offers (the anchors' iteration, the coupling sweeps, the
+    /// network's forces made where the sums are); None: an evaluator without a device (the
+    /// CPU), whose callers do those parts themselves.
+    fn device(&self) -> Option<&dyn DeviceCoupling> {
+        None
+    }
+}
+
+/// What an evaluator with a device does there beyond the sums every backend has: each may
+/// decline (None, Ok(None), false) for a problem it does not take, and the caller then does it
+/// on the host.
+pub trait DeviceCoupling: Send + Sync {
     /// Conjugate gradients for A x = b, A the point sums among `points` (S_ε, viscosity),
     /// run where the evaluator's sums are, from the starting `x` until |b − A x| ≤
     /// tolerance·|b| (the iteration of `solve::anchors::conjugate_gradients`). None: not
@@ -246,14 +271,14 @@ pub trait Evaluator: Send + Sync {
         None
     }
 
-    /// Whether [`Evaluator::point_conjugate_gradients`] runs on a hardware GPU (where the
+    /// Whether [`DeviceCoupling::point_conjugate_gradients`] runs on a hardware GPU (where the
     /// iterative anchor solve pays from about a thousand anchors on).
     fn iterates_on_hardware(&self) -> bool {
         false
     }
 
     /// Keep the explicit inverses of the swimmer system (swimmer frame) and of the anchor
-    /// block (lab frame) where the evaluator sweeps ([`Evaluator::coupling_sweeps`]).
+    /// block (lab frame) where the evaluator sweeps ([`DeviceCoupling::coupling_sweeps`]).
     /// Ok(false): it does not sweep (a CPU evaluator, an f32 device, a matrix too large).
     fn keep_coupling_operators(
         &self,
@@ -263,7 +288,7 @@ pub trait Evaluator: Send + Sync {
         Ok(false)
     }
 
-    /// Whether [`Evaluator::keep_coupling_operators`] can succeed here (an f64 GPU).
+    /// Whether [`DeviceCoupling::keep_coupling_operators`] can succeed here (an f64 GPU).
     fn sweeps_coupling(&self) -> bool {
         false
     }
@@ -287,7 +312,7 @@ pub trait Evaluator: Send + Sync {
     }
 
     /// The anchor half of one sweep where the evaluator is (as for
-    /// [`Evaluator::coupling_sweeps`]): `fa` receives the anchor forces that hold the anchors
+    /// [`DeviceCoupling::coupling_sweeps`]): `fa` receives the anchor forces that hold the anchors
     /// at rest against the velocity of the tractions `traction` (at the swimmer's nodes)
     /// and of the known forces. None: not done here (the caller solves itself).
     fn anchor_forces(
@@ -300,7 +325,7 @@ pub trait Evaluator: Send + Sync {
     }
 
     /// Keep `network`'s tables (and which nodes are the `anchors`, in the order of f_A)
-    /// where the evaluator sums, for [`Evaluator::network_velocities`]. Ok(None): it does
+    /// where the evaluator sums, for [`DeviceCoupling::network_velocities`]. Ok(None): it does
     /// not make network forces (a CPU evaluator, an f32 device, a table too large).
     fn keep_network(
         &self,
@@ -327,19 +352,6 @@ pub trait Evaluator: Send + Sync {
     ) -> Option<crate::error::Result<DVec3>> {
         None
     }
-
-    /// The dense block B with u(target_i) = Σ_n B[3i+a, 3n+b] f_n[b], written row-major into
-    /// `out` with leading dimension `ld` ≥ 3·nodes (rows 3 per target). Entries outside the
-    /// block's columns are left alone.
-    fn assemble(
-        &self,
-        targets: Targets,
-        surface: &Surface,
-        epsilon: f64,
-        viscosity: f64,
-        out: &mut [f64],
-        ld: usize,
-    );
 }
 
 /// The evaluator a config asks for: `cpu`; `gpu` (the best adapter there is, software

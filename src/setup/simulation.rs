@@ -151,13 +151,12 @@ pub fn simulation(cfg: LoadedConfig, cached: Option<NewtonianRef>) -> Result<Sim
     let device_forces = c
         .run
         .network_forces
-        .wants_device(eval.iterates_on_hardware())
+        .wants_device(eval.device().is_some_and(|d| d.iterates_on_hardware()))
         && network.node_count() > 0
         && !sphere;
-    let network_forces = if device_forces {
-        eval.keep_network(&network, &anchors)?
-    } else {
-        None
+    let network_forces = match eval.device() {
+        Some(d) if device_forces => d.keep_network(&network, &anchors)?,
+        _ => None,
     };
     if c.run.network_forces == crate::solve::DeviceChoice::Device
         && network.node_count() > 0

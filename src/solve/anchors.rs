@@ -166,15 +166,17 @@ impl AnchorSolver {
                 max_iterations,
             } => {
                 // On the evaluator's device where it offers that, else here with its sums.
-                let n = match eval.point_conjugate_gradients(
-                    positions,
-                    epsilon,
-                    viscosity,
-                    b,
-                    f,
-                    *tolerance,
-                    *max_iterations,
-                ) {
+                let n = match eval.device().and_then(|d| {
+                    d.point_conjugate_gradients(
+                        positions,
+                        epsilon,
+                        viscosity,
+                        b,
+                        f,
+                        *tolerance,
+                        *max_iterations,
+                    )
+                }) {
                     Some(done) => done?,
                     None => {
                         let apply = |x: &[DVec3], y: &mut [DVec3]| {

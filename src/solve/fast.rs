@@ -306,15 +306,17 @@ impl CoupledSystem {
         sc.known_u.resize(sc.known_targets.len(), DVec3::ZERO);
         let mut summed = false;
         if let NodeForces::Network(net) = &inst.forces {
-            match eval.network_velocities(
-                &sc.known_targets,
-                &sc.pos_sw,
-                net,
-                None,
-                eps_n,
-                mu,
-                &mut sc.known_u,
-            ) {
+            match eval.device().and_then(|d| {
+                d.network_velocities(
+                    &sc.known_targets,
+                    &sc.pos_sw,
+                    net,
+                    None,
+                    eps_n,
+                    mu,
+                    &mut sc.known_u,
+                )
+            }) {
                 Some(total) => {
                     sc.rep_sw = total?;
                     sc.forces_on_device = true;
@@ -405,7 +407,10 @@ impl CoupledSystem {
         if let Some(solver) = &self.anchor_solver {
             if self.device_sweeps {
                 let problem = self.sweep_problem(&sc.anchors_sw, &sc.u0_anchor, rotation);
-                if let Some(done) = eval.anchor_forces(&problem, traction, &mut sc.fa_sw) {
+                if let Some(done) = eval
+                    .device()
+                    .and_then(|d| d.anchor_forces(&problem, traction, &mut sc.fa_sw))
+                {
                     done?;
                     self.stats.device_predictions += 1;
                     return Ok(());
@@ -478,7 +483,7 @@ impl CoupledSystem {
     }
 
     /// The first swimmer solve and the coupling sweeps on the evaluator's device
-    /// ([`Evaluator::coupling_sweeps`]), the swimmer's unknowns into `x`: None where the
+    /// ([`DeviceCoupling::coupling_sweeps`](crate::backend::DeviceCoupling::coupling_sweeps)), the swimmer's unknowns into `x`: None where the
     /// sweeps run here (nothing kept there, or the device declines this right-hand side).
     fn couple_on_device(
         &mut self,
@@ -503,7 +508,8 @@ impl CoupledSystem {
         let done = {
             let mut decide =
                 |diff: f64, norm: f64| judge.after_sweep(diff, norm).map(|s| s.is_some());
-            eval.coupling_sweeps(&problem, x, &mut sc.fa_sw, &mut decide)?
+            eval.device()?
+                .coupling_sweeps(&problem, x, &mut sc.fa_sw, &mut decide)?
         };
         self.stats.full += 1;
         Some(done.map(|()| {
@@ -620,15 +626,17 @@ impl CoupledSystem {
             // The forces made on the device are made there again, with f_A at the anchors.
             let mut summed = false;
             if let (NodeForces::Network(net), true) = (&inst.forces, sc.forces_on_device) {
-                match eval.network_velocities(
-                    &sc.free_pos,
-                    &sc.pos_sw,
-                    net,
-                    Some(&sc.fa_sw),
-                    eps_n,
-                    mu,
-                    &mut sc.point_u,
-                ) {
+                match eval.device().and_then(|d| {
+                    d.network_velocities(
+                        &sc.free_pos,
+                        &sc.pos_sw,
+                        net,
+                        Some(&sc.fa_sw),
+                        eps_n,
+                        mu,
+                        &mut sc.point_u,
+                    )
+                }) {
                     Some(total) => {
                         total?;
                         summed = true;

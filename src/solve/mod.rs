@@ -136,10 +136,10 @@ pub enum NodeForces<'a> {
         force: &'a [DVec3],
         repulsion_total: DVec3,
     },
-    /// Made where the evaluator sums, from the network ([`Evaluator::network_velocities`]);
+    /// Made where the evaluator sums, from the network ([`DeviceCoupling::network_velocities`]);
     /// on the host, in the swimmer frame, where it declines.
     ///
-    /// [`Evaluator::network_velocities`]: crate::backend::Evaluator::network_velocities
+    /// [`DeviceCoupling::network_velocities`]: crate::backend::DeviceCoupling::network_velocities
     Network(crate::backend::NetworkForces<'a>),
 }
 

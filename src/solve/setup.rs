@@ -78,7 +78,7 @@ impl CoupledSystem {
         // Sweeps on the device keep the two inverses there; `auto` then keeps the anchor
         // block dense by the host's rule (its inverse is read from device memory in one
         // dispatch per sweep, nothing read back).
-        let hardware_f64 = eval.iterates_on_hardware();
+        let hardware_f64 = eval.device().is_some_and(|d| d.iterates_on_hardware());
         let sweeps_wanted = params.sweeps.wants_device(hardware_f64) && !anchors.is_empty();
         let anchor_solver = (!anchors.is_empty()).then(|| {
             AnchorSolver::new(
@@ -96,9 +96,14 @@ impl CoupledSystem {
             _ => None,
         };
         let (operator, device_sweeps) = match dense_lu {
-            Some(lu) if sweeps_wanted && eval.sweeps_coupling() => {
+            Some(lu) if sweeps_wanted && eval.device().is_some_and(|d| d.sweeps_coupling()) => {
                 let (operator, inverse) = SwimmerOperator::with_inverse(&model, eval);
-                let kept = eval.keep_coupling_operators(inverse.as_ref(), lu.inverse().as_ref())?;
+                let kept = match eval.device() {
+                    Some(d) => {
+                        d.keep_coupling_operators(inverse.as_ref(), lu.inverse().as_ref())?
+                    }
+                    None => false,
+                };
                 (operator, kept)
             }
             _ => (SwimmerOperator::new(&model, eval), false),

@@ -20,7 +20,9 @@ use super::point_sums::{FarForces, Forces, PointSums};
 use super::sweep::{DeviceMatrix, DeviceSweep, SweepOperators};
 use super::{GpuDevice, Precision};
 use crate::backend::cpu::CpuEvaluator;
-use crate::backend::{Evaluator, KeptNetwork, NetworkForces, SweepProblem, Targets};
+use crate::backend::{
+    DeviceCoupling, Evaluator, KeptNetwork, NetworkForces, SweepProblem, Targets,
+};
 use crate::error::Result;
 use crate::kernel::cortez2005::{apply, prefactor};
 use crate::network::Network;
@@ -238,155 +240,6 @@ impl Evaluator for GpuEvaluator {
             .point_velocities(targets, sources, forces, epsilon, viscosity, out)
     }
 
-    fn keep_network(&self, network: &Network, anchors: &[usize]) -> Result<Option<KeptNetwork>> {
-        if self.has_failed() || self.network.is_none() {
-            return Ok(None);
-        }
-        Ok(
-            DeviceNetwork::upload(&self.device, network, anchors).map(|kept| KeptNetwork {
-                bytes: kept.bytes(),
-                tables: Box::new(kept),
-            }),
-        )
-    }
-
-    fn network_velocities(
-        &self,
-        targets: &[DVec3],
-        sources: &[DVec3],
-        forces: &NetworkForces,
-        anchor_force: Option<&[DVec3]>,
-        epsilon: f64,
-        viscosity: f64,
-        out: &mut [DVec3],
-    ) -> Option<Result<DVec3>> {
-        if self.has_failed() {
-            return None;
-        }
-        let kernels = self.network.as_ref()?;
-        let kept = forces.kept.tables.downcast_ref::<DeviceNetwork>()?;
-        let fits = sources.len() == kept.nodes
-            && forces.rest.len() == kept.links
-            && forces.network.links.len() == kept.links
-            && anchor_force.is_none_or(|f| f.len() == kept.anchors);
-        if !fits {
-            return None;
-        }
-        self.on_device("network forces", || {
-            self.point_sums.run(
-                &self.device,
-                targets,
-                sources,
-                Forces::Network {
-                    kernels,
-                    kept,
-                    inputs: forces,
-                    anchor_force,
-                },
-                epsilon,
-                prefactor(viscosity),
-                out,
-            )
-        })
-        .map(|total| Ok(total.expect("the network's sum returns Σ f_R")))
-    }
-
-    fn iterates_on_hardware(&self) -> bool {
-        self.cg.is_some() && self.device.adapter.hardware && !self.has_failed()
-    }
-
-    fn point_conjugate_gradients(
-        &self,
-        points: &[DVec3],
-        epsilon: f64,
-        viscosity: f64,
-        b: &[DVec3],
-        x: &mut [DVec3],
-        tolerance: f64,
-        max_iterations: usize,
-    ) -> Option<Result<usize>> {
-        if self.has_failed() {
-            return None;
-        }
-        let cg = self.cg.as_ref()?;
-        if !DeviceCg::fits(b.len()) {
-            return None;
-        }
-        let batch = self.cg_batch.load(Ordering::Relaxed);
-        let solved = self.on_device_or_err("conjugate gradients", || {
-            cg.solve(
-                &self.device,
-                &self.point_sums,
-                points,
-                epsilon,
-                prefactor(viscosity),
-                b,
-                x,
-                tolerance,
-                max_iterations,
-                batch,
-            )
-        });
-        if let Some(Ok(n)) = solved {
-            self.cg_batch.store(n + 1, Ordering::Relaxed);
-        }
-        solved
-    }
-
-    fn sweeps_coupling(&self) -> bool {
-        self.sweep.is_some() && !self.has_failed()
-    }
-
-    fn keep_coupling_operators(
-        &self,
-        swimmer_inverse: faer::MatRef<'_, f64>,
-        anchor_inverse: faer::MatRef<'_, f64>,
-    ) -> Result<bool> {
-        if !self.sweeps_coupling() {
-            return Ok(false);
-        }
-        let (Some(swimmer), Some(anchors)) = (
-            DeviceMatrix::upload(&self.device, swimmer_inverse),
-            DeviceMatrix::upload(&self.device, anchor_inverse),
-        ) else {
-            return Ok(false);
-        };
-        let mut kept = self.operators.lock().unwrap_or_else(|e| e.into_inner());
-        *kept = Some(SweepOperators { swimmer, anchors });
-        Ok(true)
-    }
-
-    fn coupling_sweeps(
-        &self,
-        problem: &SweepProblem,
-        x: &mut [f64],
-        fa: &mut [DVec3],
-        decide: &mut dyn FnMut(f64, f64) -> Result<bool>,
-    ) -> Option<Result<()>> {
-        self.sweep_on_device(problem, x, fa, Some(decide))
-    }
-
-    fn anchor_forces(
-        &self,
-        problem: &SweepProblem,
-        traction: &[DVec3],
-        fa: &mut [DVec3],
-    ) -> Option<Result<()>> {
-        let dim = self
-            .operators
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .as_ref()?
-            .swimmer
-            .rows;
-        // The tractions as the swimmer's unknowns (the rigid-body ones are not read).
-        let mut x = vec![0.0; dim];
-        for (k, t) in traction.iter().enumerate().take(dim / 3) {
-            x[3 * k..3 * k + 3].copy_from_slice(&t.to_array());
-        }
-        self.sweep_on_device(problem, &mut x, fa, None)
-    }
-
     fn surface_velocities(
         &self,
         targets: &[DVec3],
@@ -484,5 +337,160 @@ impl Evaluator for GpuEvaluator {
                     }
                 }
             });
+    }
+
+    fn device(&self) -> Option<&dyn DeviceCoupling> {
+        Some(self)
+    }
+}
+
+impl DeviceCoupling for GpuEvaluator {
+    fn point_conjugate_gradients(
+        &self,
+        points: &[DVec3],
+        epsilon: f64,
+        viscosity: f64,
+        b: &[DVec3],
+        x: &mut [DVec3],
+        tolerance: f64,
+        max_iterations: usize,
+    ) -> Option<Result<usize>> {
+        if self.has_failed() {
+            return None;
+        }
+        let cg = self.cg.as_ref()?;
+        if !DeviceCg::fits(b.len()) {
+            return None;
+        }
+        let batch = self.cg_batch.load(Ordering::Relaxed);
+        let solved = self.on_device_or_err("conjugate gradients", || {
+            cg.solve(
+                &self.device,
+                &self.point_sums,
+                points,
+                epsilon,
+                prefactor(viscosity),
+                b,
+                x,
+                tolerance,
+                max_iterations,
+                batch,
+            )
+        });
+        if let Some(Ok(n)) = solved {
+            self.cg_batch.store(n + 1, Ordering::Relaxed);
+        }
+        solved
+    }
+
+    fn iterates_on_hardware(&self) -> bool {
+        self.cg.is_some() && self.device.adapter.hardware && !self.has_failed()
+    }
+
+    fn keep_coupling_operators(
+        &self,
+        swimmer_inverse: faer::MatRef<'_, f64>,
+        anchor_inverse: faer::MatRef<'_, f64>,
+    ) -> Result<bool> {
+        if !self.sweeps_coupling() {
+            return Ok(false);
+        }
+        let (Some(swimmer), Some(anchors)) = (
+            DeviceMatrix::upload(&self.device, swimmer_inverse),
+            DeviceMatrix::upload(&self.device, anchor_inverse),
+        ) else {
+            return Ok(false);
+        };
+        let mut kept = self.operators.lock().unwrap_or_else(|e| e.into_inner());
+        *kept = Some(SweepOperators { swimmer, anchors });
+        Ok(true)
+    }
+
+    fn sweeps_coupling(&self) -> bool {
+        self.sweep.is_some() && !self.has_failed()
+    }
+
+    fn coupling_sweeps(
+        &self,
+        problem: &SweepProblem,
+        x: &mut [f64],
+        fa: &mut [DVec3],
+        decide: &mut dyn FnMut(f64, f64) -> Result<bool>,
+    ) -> Option<Result<()>> {
+        self.sweep_on_device(problem, x, fa, Some(decide))
+    }
+
+    fn anchor_forces(
+        &self,
+        problem: &SweepProblem,
+        traction: &[DVec3],
+        fa: &mut [DVec3],
+    ) -> Option<Result<()>> {
+        let dim = self
+            .operators
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .as_ref()?
+            .swimmer
+            .rows;
+        // The tractions as the swimmer's unknowns (the rigid-body ones are not read).
+        let mut x = vec![0.0; dim];
+        for (k, t) in traction.iter().enumerate().take(dim / 3) {
+            x[3 * k..3 * k + 3].copy_from_slice(&t.to_array());
+        }
+        self.sweep_on_device(problem, &mut x, fa, None)
+    }
+
+    fn keep_network(&self, network: &Network, anchors: &[usize]) -> Result<Option<KeptNetwork>> {
+        if self.has_failed() || self.network.is_none() {
+            return Ok(None);
+        }
+        Ok(
+            DeviceNetwork::upload(&self.device, network, anchors).map(|kept| KeptNetwork {
+                bytes: kept.bytes(),
+                tables: Box::new(kept),
+            }),
+        )
+    }
+
+    fn network_velocities(
+        &self,
+        targets: &[DVec3],
+        sources: &[DVec3],
+        forces: &NetworkForces,
+        anchor_force: Option<&[DVec3]>,
+        epsilon: f64,
+        viscosity: f64,
+        out: &mut [DVec3],
+    ) -> Option<Result<DVec3>> {
+        if self.has_failed() {
+            return None;
+        }
+        let kernels = self.network.as_ref()?;
+        let kept = forces.kept.tables.downcast_ref::<DeviceNetwork>()?;
+        let fits = sources.len() == kept.nodes
+            && forces.rest.len() == kept.links
+            && forces.network.links.len() == kept.links
+            && anchor_force.is_none_or(|f| f.len() == kept.anchors);
+        if !fits {
+            return None;
+        }
+        self.on_device("network forces", || {
+            self.point_sums.run(
+                &self.device,
+                targets,
+                sources,
+                Forces::Network {
+                    kernels,
+                    kept,
+                    inputs: forces,
+                    anchor_force,
+                },
+                epsilon,
+                prefactor(viscosity),
+                out,
+            )
+        })
+        .map(|total| Ok(total.expect("the network's sum returns Σ f_R")))
     }
 }
