@@ -156,7 +156,7 @@ impl GpuEvaluator {
     }
 
     /// The far rule of every element at every target, on the device: the nodal density goes
-    /// up, the far-rule forces are made there (shaders/far_forces.wgsl).
+    /// up, the far-rule forces are made there (shaders/point_sums_far.wgsl).
     fn surface_far(
         &self,
         targets: &[DVec3],

@@ -71,7 +71,7 @@ pub struct PointSums {
     pipeline: wgpu::ComputePipeline,
 }
 
-pub const FAR_SOURCE: &str = include_str!("../../../shaders/far_forces.wgsl");
+pub const FAR_SOURCE: &str = include_str!("../../../shaders/point_sums_far.wgsl");
 
 /// Where the forces of a point sum come from.
 #[derive(Clone, Copy)]
@@ -79,7 +79,7 @@ pub enum Forces<'a> {
     /// From the host, uploaded at each call.
     Host(&'a [DVec3]),
     /// The far rule's point forces of a nodal `density` on `surface`, made on the device
-    /// (shaders/far_forces.wgsl) from the density: the sources must be the surface's
+    /// (shaders/point_sums_far.wgsl) from the density: the sources must be the surface's
     /// far-rule points.
     FarRule {
         expand: &'a FarForces,

@@ -4,7 +4,7 @@
 //! one submission:
 //!
 //! 1. the swimmer's tractions (in its unknowns x) → their far rule's point forces
-//!    (shaders/sweep_pack.wgsl, shaders/far_forces.wgsl) → their velocity v at the anchors
+//!    (shaders/sweep_pack.wgsl, shaders/point_sums_far.wgsl) → their velocity v at the anchors
 //!    (shaders/point_sums.wgsl);
 //! 2. b = R(−(u0 + v)), f_A = Rᵀ A_AA⁻¹ b, Δf_A and the two norms of the stop test
 //!    (sweep_anchor_rhs, gemv, sweep_finish, sweep_norms);
@@ -138,7 +138,7 @@ impl DeviceSweep {
                 "sweep_anchor_rhs",
                 include_str!("../../../shaders/sweep_anchor_rhs.wgsl"),
             ),
-            gemv: k("gemv", include_str!("../../../shaders/gemv.wgsl")),
+            gemv: k("gemv", include_str!("../../../shaders/sweep_gemv.wgsl")),
             finish: k(
                 "sweep_finish",
                 include_str!("../../../shaders/sweep_finish.wgsl"),
