@@ -20,7 +20,8 @@ pub struct Args {
     /// the plane within the box.
     #[arg(long, value_name = "AXIS=VALUE")]
     pub plane: Option<String>,
-    /// A box x0,x1,y0,y1,z0,z1 (μm), written as .vti only; with --plane, the plane's extent.
+    /// A box x0,x1,y0,y1,z0,z1 (μm), written as .vti only; with --plane, the plane's extent
+    /// (write --box=-2,2,… when the first value is negative).
     #[arg(long = "box", value_delimiter = ',', value_name = "X0,X1,Y0,Y1,Z0,Z1")]
     pub r#box: Option<Vec<f64>>,
     /// Points per axis: NX,NY for a plane (its two axes in x, y, z order), NX,NY,NZ for a box
