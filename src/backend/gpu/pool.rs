@@ -13,7 +13,7 @@ const POOL_BYTES: u64 = 512 << 20;
 /// Resident uploads kept at most, and their bytes (the least recently used go first). One
 /// right-hand side uses about ten (the node positions, the known sums' targets, the anchors,
 /// the free nodes, the swimmer's nodes and far-rule points, the element tables): with 8 the
-/// consistent reading evicted constant ones at every evaluation (tests/gpu_parity.rs counts
+/// consistent reading evicted constant ones at every evaluation (tests/gpu_parity/point_sums.rs counts
 /// the uploads).
 const RESIDENT_ENTRIES: usize = 16;
 const RESIDENT_BYTES: u64 = 1 << 30;
