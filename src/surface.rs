@@ -24,7 +24,7 @@ use crate::quadrature::{AdaptiveScratch, QuadParams, RADON7};
 
 /// Per-element influence: for each local node k, the symmetric tensor ∫ 8πμ S_ε N_k dS,
 /// flattened as 6·k + component.
-pub type Influence = [f64; 36];
+pub(crate) type Influence = [f64; 36];
 
 const REF_TRI: [[f64; 2]; 3] = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
 

@@ -27,7 +27,7 @@ enum Block {
 }
 
 /// The matrix, with its rows and columns permuted so that clusters are contiguous.
-pub struct BlockedMatrix {
+pub(crate) struct BlockedMatrix {
     n: usize,
     /// perm[i]: the original index of permuted index i.
     perm: Vec<usize>,

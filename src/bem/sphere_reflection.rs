@@ -49,7 +49,7 @@ use crate::quadrature::gauss_legendre;
 
 /// The largest degree a reflection may need before it is refused (a blob far smaller than
 /// the sphere pressed on it).
-pub const MAX_DEGREE: usize = 4000;
+pub(crate) const MAX_DEGREE: usize = 4000;
 
 /// A sphere (centre at the origin of the positions given to it) and the blob of the forces
 /// it reflects.

@@ -34,7 +34,7 @@ use crate::error::{Error, Result};
 use crate::mesh::{Mesh, NodalWeights};
 
 /// Sign of the motor row: ê·(torque of the flagellum on the fluid) = MOTOR_SIGN · τ.
-pub const MOTOR_SIGN: f64 = -1.0;
+pub(crate) const MOTOR_SIGN: f64 = -1.0;
 
 /// The swimmer's geometry prepared for the solve, in the swimmer frame.
 #[derive(Clone, Debug)]

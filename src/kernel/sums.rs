@@ -13,7 +13,7 @@ use glam::DVec3;
 
 /// Point forces as structure-of-arrays (positions and forces, one array per component).
 #[derive(Clone, Debug, Default)]
-pub struct PointSoa {
+pub(crate) struct PointSoa {
     pub x: Vec<f64>,
     pub y: Vec<f64>,
     pub z: Vec<f64>,
@@ -38,10 +38,6 @@ impl PointSoa {
 
     pub fn len(&self) -> usize {
         self.x.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
     }
 
     /// Σ_{j ∈ range} 8πμ S_ε(x − y_j) f_j (the factor 1/(8πμ) left out), `eps2` = ε².

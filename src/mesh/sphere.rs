@@ -10,7 +10,7 @@ use super::{hull::convex_hull, quadratic_from_triangles, Mesh};
 use crate::error::{Error, Result};
 
 /// The smallest vertex count accepted (an octahedron).
-pub const MIN_VERTICES: usize = 6;
+pub(crate) const MIN_VERTICES: usize = 6;
 
 /// A sphere of radius `radius` centred at `centre` with `vertices` vertices.
 pub fn sphere(radius: f64, vertices: usize, centre: DVec3) -> Result<Mesh> {

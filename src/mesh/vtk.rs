@@ -8,8 +8,8 @@ use std::path::Path;
 use super::Mesh;
 use crate::error::Result;
 
-pub const VTK_LINE: u8 = 3;
-pub const VTK_QUADRATIC_TRIANGLE: u8 = 22;
+pub(crate) const VTK_LINE: u8 = 3;
+pub(crate) const VTK_QUADRATIC_TRIANGLE: u8 = 22;
 
 /// Data attached to points or cells.
 pub enum Field<'a> {
@@ -188,7 +188,7 @@ pub fn swimmer_grid(mesh: &Mesh, n_body_elements: usize) -> Grid<'_> {
 /// A .vtu file as [`Grid::to_string_vtu`] writes it, read back (for `swimnet plot`): points,
 /// cells, and the scalar and vector data by name (vectors flattened, three per entry).
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct VtuData {
+pub(crate) struct VtuData {
     pub points: Vec<DVec3>,
     pub cells: Vec<(u8, Vec<usize>)>,
     pub point_data: Vec<(String, Vec<f64>)>,

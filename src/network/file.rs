@@ -155,7 +155,7 @@ impl Table<'_> {
 
 /// The largest coordinate a node may have, μm (1 m: beyond it distances lose their meaning
 /// long before they overflow).
-pub const MAX_COORDINATE: f64 = 1e6;
+pub(crate) const MAX_COORDINATE: f64 = 1e6;
 
 /// Parse the two CSV texts; `nodes_name` and `links_name` are used in messages.
 pub fn parse(

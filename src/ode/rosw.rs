@@ -24,9 +24,9 @@ use super::Rhs;
 use crate::error::Result;
 
 /// γ, the diagonal of the stage matrix.
-pub const GAMMA: f64 = 4.358_665_215_084_59e-1;
+pub(crate) const GAMMA: f64 = 4.358_665_215_084_59e-1;
 /// α_ij (strictly lower triangular).
-pub const ALPHA: [[f64; 4]; 4] = [
+pub(crate) const ALPHA: [[f64; 4]; 4] = [
     [0.0; 4],
     [8.717_330_430_169_18e-1, 0.0, 0.0, 0.0],
     [
@@ -38,7 +38,7 @@ pub const ALPHA: [[f64; 4]; 4] = [
     [0.0, 0.0, 1.0, 0.0],
 ];
 /// γ_ij below the diagonal.
-pub const GAMMAS: [[f64; 4]; 4] = [
+pub(crate) const GAMMAS: [[f64; 4]; 4] = [
     [0.0; 4],
     [-8.717_330_430_169_18e-1, 0.0, 0.0, 0.0],
     [
@@ -62,7 +62,7 @@ pub const B: [f64; 4] = [
     4.358_665_215_084_59e-1,
 ];
 /// The weights of the embedded order-2 solution.
-pub const B_HAT: [f64; 4] = [
+pub(crate) const B_HAT: [f64; 4] = [
     3.781_090_314_581_937e-1,
     -9.604_229_221_242_318e-2,
     0.5,
@@ -75,7 +75,7 @@ pub(crate) fn abscissa(i: usize) -> f64 {
 }
 
 /// A sparse vector as (component, coefficient) pairs.
-pub type SparseVector = Vec<(usize, f64)>;
+pub(crate) type SparseVector = Vec<(usize, f64)>;
 
 /// An approximation W of the stiff part of ∂f/∂y: scalar entries on the diagonal plus
 /// low-rank terms u vᵀ (u a full column, v sparse), W = D + Σ_k u_k v_kᵀ. Components not

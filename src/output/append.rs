@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use super::io;
 use crate::error::Result;
 
-pub struct AppendFile {
+pub(crate) struct AppendFile {
     path: PathBuf,
     file: File,
     bytes: u64,

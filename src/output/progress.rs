@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use crate::sim::metrics::Row;
 
-pub struct Progress {
+pub(crate) struct Progress {
     /// Whether to show anything.
     pub on: bool,
     /// Fraction of t_end at the last plain line.

@@ -15,13 +15,13 @@ use crate::error::{Error, Result};
 use crate::sim::metrics::{NewtonianRef, Row};
 
 /// The mark a run folder carries (an empty file), so that swimnet recognizes its own folders.
-pub const MARKER: &str = ".swimnet-run";
+pub(crate) const MARKER: &str = ".swimnet-run";
 
 /// The lock of a folder while a process runs in it (its process id and host).
-pub const LOCK: &str = ".swimnet-lock";
+pub(crate) const LOCK: &str = ".swimnet-lock";
 
 /// The files and folders a run writes in its folder.
-pub const RUN_FILES: &[&str] = &[
+pub(crate) const RUN_FILES: &[&str] = &[
     "config.toml",
     "newtonian.json",
     "timeseries.csv",
@@ -41,7 +41,7 @@ pub struct RunDir {
 
 /// A folder checked to receive a new run, not yet touched.
 #[derive(Debug)]
-pub struct NewRunDir {
+pub(crate) struct NewRunDir {
     path: PathBuf,
     /// It holds an earlier run, to be replaced.
     replace: bool,
@@ -331,7 +331,7 @@ impl RunDir {
 /// process that no longer exists on this host (a killed run) is taken over; one held by a
 /// live process, or by another host, refuses the run with a message naming it.
 #[derive(Debug)]
-pub struct RunLock {
+pub(crate) struct RunLock {
     path: PathBuf,
 }
 

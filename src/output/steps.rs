@@ -24,7 +24,7 @@ use crate::error::Result;
 use crate::ode::StepRecord;
 use crate::sim::state::Layout;
 
-pub const HEADER: &str =
+pub(crate) const HEADER: &str =
     "t_s,h_s,error_norm,outcome,method,rho_per_s,dominant,dominant_share,dominant_gap_um";
 
 /// One line of steps.csv; `y` the state at the end of the step the trial belongs to.
@@ -56,7 +56,7 @@ pub(crate) fn format_record(
 
 /// steps.csv being written (cut back to a checkpoint's length on resume, like the time
 /// series).
-pub struct StepLogWriter {
+pub(crate) struct StepLogWriter {
     file: AppendFile,
     layout: Layout,
     body_radius: f64,

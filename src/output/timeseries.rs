@@ -14,7 +14,7 @@ use crate::sim::metrics::Row;
 
 /// How a column's values are written.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Kind {
+pub(crate) enum Kind {
     /// A real number, `{:.10e}`.
     Real,
     /// A non-negative integer.
@@ -24,7 +24,7 @@ pub enum Kind {
 }
 
 /// One column of the time series.
-pub struct Column {
+pub(crate) struct Column {
     pub name: &'static str,
     pub kind: Kind,
     /// The column's value in a row.
@@ -61,7 +61,7 @@ macro_rules! column {
 }
 
 /// The columns, in file order.
-pub const COLUMNS: &[Column] = &[
+pub(crate) const COLUMNS: &[Column] = &[
     column!("t_s", Real, t),
     column!("x_um", Real, x.x),
     column!("y_um", Real, x.y),
@@ -181,7 +181,7 @@ pub fn read(path: &Path) -> Result<Vec<Row>> {
 
 /// The time series of a run being written: appended row by row, with its length kept (a
 /// checkpoint records it, so that a resumed run cuts the file back to it).
-pub struct TimeSeriesWriter {
+pub(crate) struct TimeSeriesWriter {
     file: AppendFile,
 }
 

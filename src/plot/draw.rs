@@ -14,7 +14,7 @@ static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
 /// The family every text of swimnet's figures uses.
-pub const FAMILY: &str = "sans-serif";
+pub(crate) const FAMILY: &str = "sans-serif";
 
 pub(crate) fn register_font() {
     REGISTER.call_once(|| {
@@ -24,7 +24,7 @@ pub(crate) fn register_font() {
 }
 
 /// Line colours (colour-blind friendly: Okabe & Ito).
-pub const PALETTE: [RGBColor; 8] = [
+pub(crate) const PALETTE: [RGBColor; 8] = [
     RGBColor(0, 114, 178),
     RGBColor(213, 94, 0),
     RGBColor(0, 158, 115),
@@ -36,7 +36,7 @@ pub const PALETTE: [RGBColor; 8] = [
 ];
 
 /// Band colours (light).
-pub const BANDS: [RGBColor; 4] = [
+pub(crate) const BANDS: [RGBColor; 4] = [
     RGBColor(255, 226, 180),
     RGBColor(200, 230, 201),
     RGBColor(197, 202, 233),

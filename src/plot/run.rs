@@ -306,7 +306,7 @@ fn draw_views<DB: DrawingBackend>(
 /// A view: an orthographic projection onto `right` and `up`, seen from `toward_viewer`
 /// (orthonormal, lab frame).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Projection {
+pub(crate) struct Projection {
     pub right: glam::DVec3,
     pub up: glam::DVec3,
     pub toward_viewer: glam::DVec3,
@@ -316,14 +316,14 @@ pub struct Projection {
 
 impl Projection {
     /// Side (x–z), seen from −y (looking along +y).
-    pub const SIDE: Projection = Projection {
+    pub(crate) const SIDE: Projection = Projection {
         right: glam::DVec3::X,
         up: glam::DVec3::Z,
         toward_viewer: glam::DVec3::NEG_Y,
         labels: Some(("x (μm)", "z (μm)")),
     };
     /// Front (y–z), seen from ahead of the swimmer (+x, looking along −x).
-    pub const FRONT: Projection = Projection {
+    pub(crate) const FRONT: Projection = Projection {
         right: glam::DVec3::Y,
         up: glam::DVec3::Z,
         toward_viewer: glam::DVec3::X,

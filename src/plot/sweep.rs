@@ -61,7 +61,7 @@ fn shown(v: &str) -> String {
 }
 
 /// Which swept key is x, which gives the curves and which the panels.
-pub struct Roles {
+pub(crate) struct Roles {
     pub x: String,
     pub curves: Option<String>,
     pub panels: Option<String>,

@@ -70,7 +70,7 @@ fn rule<const K: usize>(t: &Tri, f: &mut impl FnMut(f64, f64) -> [f64; K]) -> [f
 /// The norm in which errors are measured; callers pick one that is invariant under the
 /// symmetries of their integrand (e.g. the Frobenius norm for tensors, so that the
 /// subdivision does not depend on the orientation of the coordinate frame).
-pub type Norm<const K: usize> = fn(&[f64; K]) -> f64;
+pub(crate) type Norm<const K: usize> = fn(&[f64; K]) -> f64;
 
 /// The Euclidean norm (rotation-invariant for vectors).
 pub(crate) fn euclidean<const K: usize>(a: &[f64; K]) -> f64 {

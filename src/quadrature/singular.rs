@@ -8,7 +8,7 @@ use super::rules::gauss_legendre;
 
 /// Parametric positions of the six nodes of a quadratic triangle (vertices, then the
 /// midpoints of edges 0–1, 1–2, 2–0, as in Gmsh's 6-node triangle).
-pub const NODE_PARAMS: [[f64; 2]; 6] = [
+pub(crate) const NODE_PARAMS: [[f64; 2]; 6] = [
     [0.0, 0.0],
     [1.0, 0.0],
     [0.0, 1.0],

@@ -71,7 +71,7 @@ pub struct ContactLimits {
 }
 
 /// The deepening per step allowed past the retry depth, in units of δ.
-pub const SINK_PER_STEP: f64 = 0.1;
+pub(crate) const SINK_PER_STEP: f64 = 0.1;
 
 /// Everything the right-hand side needs.
 pub struct Dynamics {

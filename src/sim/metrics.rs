@@ -20,7 +20,7 @@ pub struct NewtonianRef {
 
 /// Where the swimmer is relative to the initial network box.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Location {
+pub(crate) enum Location {
     /// Not yet touching the box.
     Before = 0,
     /// Body partly inside, flagellum not.

@@ -23,7 +23,7 @@ use crate::kernel::cortez2005::point_block;
 
 /// `auto` takes the dense LU up to this size of its factors (1.5 GB: 3N_A ≤ 13 693, e.g.
 /// the 3 120 anchors of configs/large_lattice.toml) and the iterative solve beyond.
-pub const DENSE_AUTO_LIMIT_BYTES: f64 = 1.5e9;
+pub(crate) const DENSE_AUTO_LIMIT_BYTES: f64 = 1.5e9;
 
 /// `auto` on a hardware GPU that iterates itself (f64) and whose coupling sweeps run on the
 /// host (`run.coupling.sweeps = "host"`) takes conjugate gradients from this many anchors on;
@@ -37,7 +37,7 @@ pub const DENSE_AUTO_LIMIT_BYTES: f64 = 1.5e9;
 /// anyway. On lavapipe (a software GPU, 10⁸ interactions per second) dense is faster:
 /// lattice_1e4 5.8 s against 8.2 s per right-hand side, so software adapters keep the host
 /// rule.
-pub const DEVICE_ITERATIVE_FROM_ANCHORS: usize = 1000;
+pub(crate) const DEVICE_ITERATIVE_FROM_ANCHORS: usize = 1000;
 
 /// The choice of `run.coupling.anchor_solver`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -68,8 +68,8 @@ impl SphereImages {
     /// The defaults: w = 1 to 0.3 μm from the surface, 0 from 0.6 μm (the paper's 115-vertex
     /// body gives the self-mobility of a node 0.32 μm away within 1.5·10⁻⁴ of the exact one,
     /// 0.64 μm away within 7·10⁻⁶: docs/results.md, "Near the body").
-    pub const INNER: f64 = 0.3;
-    pub const OUTER: f64 = 0.6;
+    pub(crate) const INNER: f64 = 0.3;
+    pub(crate) const OUTER: f64 = 0.6;
 
     /// Fails when a node on the surface (the worst case) would need more than
     /// [`crate::bem::sphere_reflection::MAX_DEGREE`] degrees (a blob far smaller than the body).

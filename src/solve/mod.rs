@@ -245,4 +245,4 @@ impl CouplingStats {
 /// A correction from the reduced basis may leave out a part of its right-hand side of norm
 /// up to DISCARD_FRACTION · tolerance · V, V the norm of the free Newtonian swimmer's surface
 /// velocity at its nodes (the scale of the boundary condition it perturbs).
-pub const DISCARD_FRACTION: f64 = 1e-2;
+pub(crate) const DISCARD_FRACTION: f64 = 1e-2;

@@ -7,9 +7,9 @@ use super::{params, GpuDevice};
 use crate::error::Result;
 use crate::surface::{far_shapes, Surface};
 
-pub const SOURCE: &str = include_str!("../../../shaders/block.wgsl");
+pub(crate) const SOURCE: &str = include_str!("../../../shaders/block.wgsl");
 
-pub struct Block {
+pub(crate) struct Block {
     pipeline: wgpu::ComputePipeline,
 }
 

@@ -12,7 +12,7 @@ use super::point_sums::{PointSums, SOURCES_PER_DISPATCH};
 use super::{GpuDevice, Precision};
 use crate::error::{Error, Result};
 
-pub const SOURCE: &str = include_str!("../../../shaders/cg.wgsl");
+pub(crate) const SOURCE: &str = include_str!("../../../shaders/cg.wgsl");
 
 /// Slots of the scalar buffer (shaders/cg.wgsl).
 const S_RR: usize = 0;
@@ -23,7 +23,7 @@ const S_ITERATIONS: usize = 4;
 const S_BROKEN: usize = 5;
 const SCALARS: usize = 8;
 
-pub struct DeviceCg {
+pub(crate) struct DeviceCg {
     layout: wgpu::BindGroupLayout,
     start: wgpu::ComputePipeline,
     start_norm: wgpu::ComputePipeline,

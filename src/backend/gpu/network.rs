@@ -16,21 +16,21 @@ use super::{Bindable, GpuDevice, Kept, Slot};
 use crate::backend::NetworkForces;
 use crate::network::Network;
 
-pub const LINKS_SOURCE: &str = include_str!("../../../shaders/network_links.wgsl");
-pub const NODES_SOURCE: &str = include_str!("../../../shaders/network_nodes.wgsl");
+pub(crate) const LINKS_SOURCE: &str = include_str!("../../../shaders/network_links.wgsl");
+pub(crate) const NODES_SOURCE: &str = include_str!("../../../shaders/network_nodes.wgsl");
 /// An adjacency entry's top bit: the node is the link's j (its force counts with −).
 const SIGN_BIT: u32 = 0x8000_0000;
 const NO_ANCHOR: u32 = u32::MAX;
 
 /// The two kernels.
-pub struct NetworkKernels {
+pub(crate) struct NetworkKernels {
     links: wgpu::ComputePipeline,
     nodes: wgpu::ComputePipeline,
 }
 
 /// A network's tables on the device for a run: the links (i, j), the node → link adjacency,
 /// ℓ0²E of every link and every node's anchor index.
-pub struct DeviceNetwork {
+pub(crate) struct DeviceNetwork {
     pub nodes: usize,
     pub links: usize,
     pub anchors: usize,
@@ -118,7 +118,7 @@ pub fn estimated_bytes(nodes: f64, links: f64) -> f64 {
 
 /// One call's buffers: the params, the per-call inputs, the link forces, the node forces
 /// (bound by the point sums) and the workgroups' sums of f_R (read back).
-pub struct PreparedNetwork<'a> {
+pub(crate) struct PreparedNetwork<'a> {
     /// The kernels' workgroup (the device's WG).
     wg: usize,
     kernels: &'a NetworkKernels,

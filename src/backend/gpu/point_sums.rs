@@ -10,7 +10,7 @@ use crate::backend::NetworkForces;
 use crate::error::Result;
 use crate::surface::{far_shapes, Surface};
 
-pub const SOURCE: &str = include_str!("../../../shaders/point_sums.wgsl");
+pub(crate) const SOURCE: &str = include_str!("../../../shaders/point_sums.wgsl");
 
 /// Sources per dispatch at most; the dispatches of one call add into the same velocities
 /// in one submission. Mesa's llvmpipe (lavapipe) ends any loop after 65 535 iterations of
@@ -67,15 +67,15 @@ pub(super) fn source_parts<'a>(
         .collect()
 }
 
-pub struct PointSums {
+pub(crate) struct PointSums {
     pipeline: wgpu::ComputePipeline,
 }
 
-pub const FAR_SOURCE: &str = include_str!("../../../shaders/point_sums_far.wgsl");
+pub(crate) const FAR_SOURCE: &str = include_str!("../../../shaders/point_sums_far.wgsl");
 
 /// Where the forces of a point sum come from.
 #[derive(Clone, Copy)]
-pub enum Forces<'a> {
+pub(crate) enum Forces<'a> {
     /// From the host, uploaded at each call.
     Host(&'a [DVec3]),
     /// The far rule's point forces of a nodal `density` on `surface`, made on the device
@@ -98,13 +98,13 @@ pub enum Forces<'a> {
 }
 
 /// The kernel that makes far-rule forces from a nodal density.
-pub struct FarForces {
+pub(crate) struct FarForces {
     pipeline: wgpu::ComputePipeline,
 }
 
 /// The far-rule kernel with its params and tables for one surface (the tables kept on the
 /// device), and its workgroups; the density and the forces are bound after them.
-pub struct FarTables<'a> {
+pub(crate) struct FarTables<'a> {
     pub pipeline: &'a wgpu::ComputePipeline,
     params: Slot<'a>,
     elements: Kept,
@@ -132,7 +132,7 @@ impl FarTables<'_> {
 }
 
 /// One call's far-rule forces: the tables, the density, the output.
-pub struct PreparedFar<'a> {
+pub(crate) struct PreparedFar<'a> {
     tables: FarTables<'a>,
     density: Slot<'a>,
     pub forces: Slot<'a>,

@@ -30,7 +30,7 @@ use crate::kernel::cortez2005::prefactor;
 
 /// A dense matrix kept on the device by blocks of rows, each within one binding and one
 /// dispatch dimension.
-pub struct DeviceMatrix {
+pub(crate) struct DeviceMatrix {
     pub rows: usize,
     pub cols: usize,
     /// (first row, rows, entries row-major).
@@ -63,21 +63,16 @@ impl DeviceMatrix {
             .collect();
         Some(DeviceMatrix { rows, cols, blocks })
     }
-
-    /// Bytes held on the device.
-    pub fn bytes(&self) -> u64 {
-        self.blocks.iter().map(|b| b.2.size).sum()
-    }
 }
 
 /// The two inverses of a run.
-pub struct SweepOperators {
+pub(crate) struct SweepOperators {
     pub swimmer: DeviceMatrix,
     pub anchors: DeviceMatrix,
 }
 
 /// The sweep's kernels.
-pub struct DeviceSweep {
+pub(crate) struct DeviceSweep {
     pack: wgpu::ComputePipeline,
     anchor_rhs: wgpu::ComputePipeline,
     gemv: wgpu::ComputePipeline,
