@@ -109,6 +109,62 @@ pub struct RotationReport {
     pub contact: Option<ContactReport>,
 }
 
+/// The point sums of one right-hand side (a CPU evaluator): how many went directly and how
+/// many through the FMM, with their pairs, and the share of the right-hand side's time each
+/// took.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SumsPerRhs {
+    pub direct_sums_per_rhs: f64,
+    pub direct_pairs_per_rhs: f64,
+    pub direct_share: f64,
+    pub fmm_sums_per_rhs: f64,
+    pub fmm_pairs_per_rhs: f64,
+    pub fmm_share: f64,
+    /// Of the FMM's time: its parts (operators, trees, upward pass, translations, leaves),
+    /// as shares of the right-hand side.
+    pub fmm_parts_share: Option<[f64; 5]>,
+    pub fmm_order: Option<usize>,
+    pub fmm_depth: Option<usize>,
+    pub fmm_ranks: Option<Vec<usize>>,
+}
+
+impl SumsPerRhs {
+    fn of(
+        before: Option<crate::backend::SumsStats>,
+        after: Option<crate::backend::SumsStats>,
+        rhs: f64,
+        seconds: f64,
+        order: Option<usize>,
+    ) -> Option<SumsPerRhs> {
+        let (b, a) = (before?, after?);
+        let fmm = a.fmm.as_ref().zip(b.fmm.as_ref());
+        Some(SumsPerRhs {
+            direct_sums_per_rhs: (a.direct_sums - b.direct_sums) as f64 / rhs,
+            direct_pairs_per_rhs: (a.direct_pairs - b.direct_pairs) / rhs,
+            direct_share: (a.direct_seconds - b.direct_seconds) / seconds,
+            fmm_sums_per_rhs: (a.fmm_sums - b.fmm_sums) as f64 / rhs,
+            fmm_pairs_per_rhs: (a.fmm_pairs - b.fmm_pairs) / rhs,
+            fmm_share: (a.fmm_seconds - b.fmm_seconds) / seconds,
+            fmm_parts_share: fmm.map(|(fa, fb)| {
+                [
+                    (fa.operator_seconds - fb.operator_seconds) / seconds,
+                    (fa.tree_seconds - fb.tree_seconds) / seconds,
+                    (fa.upward_seconds - fb.upward_seconds) / seconds,
+                    (fa.translation_seconds - fb.translation_seconds) / seconds,
+                    (fa.leaf_seconds - fb.leaf_seconds) / seconds,
+                ]
+            }),
+            fmm_order: order,
+            fmm_depth: a.fmm.as_ref().filter(|f| f.calls > 0).map(|f| f.depth),
+            fmm_ranks: a
+                .fmm
+                .as_ref()
+                .filter(|f| f.calls > 0)
+                .map(|f| f.ranks.clone()),
+        })
+    }
+}
+
 /// The report.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct BenchReport {
@@ -128,6 +184,7 @@ pub struct BenchReport {
     pub rhs_ms_fast: f64,
     pub coupling_iterations: usize,
     pub transfers: Option<TransfersPerRhs>,
+    pub sums: Option<SumsPerRhs>,
     #[serde(flatten)]
     pub rotation: Option<RotationReport>,
 }
@@ -172,6 +229,7 @@ pub fn bench(cfg: &LoadedConfig, opts: BenchOptions) -> Result<BenchReport> {
     let mut iterations = 0;
     let repeat = opts.repeat.max(1);
     let before = sim.dynamics.eval.transfers();
+    let sums_before = sim.dynamics.eval.sums_stats();
     for k in 0..repeat {
         let dt = (k + 1) as f64 * BENCH_DT;
         for ((yi, y0i), d) in y.iter_mut().zip(&y0).zip(&dy0) {
@@ -192,6 +250,14 @@ pub fn bench(cfg: &LoadedConfig, opts: BenchOptions) -> Result<BenchReport> {
         bytes_down_per_rhs: t.bytes_down,
         submissions_per_rhs: t.submissions,
     });
+    let sums = SumsPerRhs::of(
+        sums_before,
+        sim.dynamics.eval.sums_stats(),
+        repeat as f64,
+        times.iter().sum::<f64>() * 1e-3,
+        (cfg.config.run.sums != crate::backend::SumsChoice::Direct)
+            .then(|| crate::fmm::FmmParams::for_tolerance(cfg.config.run.fmm_tolerance).order),
+    );
     let anchor = sim.dynamics.system.anchor_stats;
     let mut report = BenchReport {
         source: cfg.source.clone(),
@@ -209,6 +275,7 @@ pub fn bench(cfg: &LoadedConfig, opts: BenchOptions) -> Result<BenchReport> {
         rhs_ms_fast: median(times),
         coupling_iterations: iterations,
         transfers,
+        sums,
         rotation: None,
     };
     if !opts.rhs_only {

@@ -53,6 +53,9 @@ impl StartConfig {
     }
 }
 
+/// `run.fmm_tolerance` by default (docs/results.md, "The fast multipole method").
+pub const DEFAULT_FMM_TOLERANCE: f64 = 1e-4;
+
 /// The time evolution and its outputs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -77,6 +80,11 @@ pub struct RunConfig {
     /// Where the network's node forces g + f_R are made: "auto" (on the device where the
     /// backend is a hardware GPU in f64), "host" or "device" (an f64 GPU required).
     pub network_forces: crate::solve::DeviceChoice,
+    /// How the CPU sums over many points: "auto" (the fast multipole method for large
+    /// networks, direct sums below), "direct" or "fmm" (docs/model.md, "Sums").
+    pub sums: crate::backend::SumsChoice,
+    /// The FMM's far-field error relative to the largest velocity of a sum.
+    pub fmm_tolerance: f64,
     /// Write steps.csv: every trial step of the integrator (size, error, outcome, the state
     /// component that limited it), for finding out where a run spends its steps.
     pub step_log: bool,
@@ -95,6 +103,8 @@ impl Default for RunConfig {
             ode: crate::ode::OdeOptions::default(),
             coupling: crate::solve::CoupledParams::default(),
             network_forces: crate::solve::DeviceChoice::Auto,
+            sums: crate::backend::SumsChoice::Auto,
+            fmm_tolerance: DEFAULT_FMM_TOLERANCE,
             step_log: false,
         }
     }
@@ -706,6 +716,23 @@ impl Config {
                 None
             };
             refuse_device(f, "run.network_forces", conflict)?;
+        }
+        let ft = r.fmm_tolerance;
+        if !(1e-5..=0.1).contains(&ft) {
+            return Err(Error::Config {
+                file: f.into(),
+                message: format!(
+                    "run.fmm_tolerance = {ft}: expected a relative error in [1e-5, 0.1] (below 1e-5 the FMM's order passes 7, whose operators take minutes to make: use run.sums = \"direct\")"
+                ),
+            });
+        }
+        if r.sums == crate::backend::SumsChoice::Fmm
+            && r.backend == crate::backend::BackendChoice::Gpu
+        {
+            return Err(Error::Config {
+                file: f.into(),
+                message: "run.sums = \"fmm\" cannot go with run.backend = \"gpu\" (the FMM runs on the CPU; a GPU sums directly); expected run.sums = \"auto\" or \"direct\", or run.backend = \"cpu\"".into(),
+            });
         }
         self.quadrature
             .validate("quadrature.")

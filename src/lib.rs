@@ -12,6 +12,7 @@ pub mod config;
 pub mod error;
 pub mod files;
 pub mod flow;
+pub mod fmm;
 pub mod kernel;
 pub mod mesh;
 pub mod network;

@@ -219,6 +219,37 @@ fn device_network_forces_that_cannot_run_are_named() {
 }
 
 #[test]
+fn bad_sums_settings_are_named() {
+    let d = common::tempdir();
+    for (k, (body, needles)) in [
+        ("sums = \"fast\"\n", vec!["sums", "fast"]),
+        (
+            "fmm_tolerance = 0.0\n",
+            vec!["run.fmm_tolerance = 0", "[1e-5, 0.1]"],
+        ),
+        (
+            "fmm_tolerance = 1e-9\n",
+            vec!["run.fmm_tolerance = 0.000000001", "direct"],
+        ),
+        ("fmm_tolerance = 0.5\n", vec!["run.fmm_tolerance = 0.5"]),
+        (
+            "sums = \"fmm\"\nbackend = \"gpu\"\n",
+            vec!["run.sums = \"fmm\"", "run.backend = \"gpu\""],
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let name = format!("s{k}.toml");
+        let p = d.path().join(&name);
+        fs::write(&p, format!("[run]\n{body}")).unwrap();
+        let mut n = needles.clone();
+        n.push(name.as_str());
+        fails_with(&["newtonian", p.to_str().unwrap()], &n);
+    }
+}
+
+#[test]
 fn config_with_wrong_type_is_named() {
     let d = common::tempdir();
     let p = d.path().join("c.toml");

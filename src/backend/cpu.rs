@@ -1,9 +1,14 @@
-//! The CPU evaluator: rayon over targets, each thread with its own quadrature scratch.
+//! The CPU evaluator: rayon over targets, each thread with its own quadrature scratch; sums
+//! over many points directly or through the fast multipole method (`run.sums`).
+
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
 use glam::DVec3;
 use rayon::prelude::*;
 
-use super::{Evaluator, Targets};
+use super::{Evaluator, SumsChoice, SumsStats, Targets};
+use crate::fmm::{Fmm, FmmParams};
 use crate::kernel::cortez2005::prefactor;
 use crate::kernel::sums::PointSoa;
 use crate::surface::{Scratch, Surface};
@@ -21,14 +26,76 @@ impl Default for CpuParams {
     }
 }
 
+/// From this many target–source pairs on, `run.sums = "auto"` takes the FMM (measured:
+/// docs/results.md, "The fast multipole method"; the paper's network, 864 nodes, is far
+/// below).
+pub const AUTO_FMM_PAIRS: u64 = 50_000_000;
+
 #[derive(Clone, Debug, Default)]
 pub struct CpuEvaluator {
     pub params: CpuParams,
+    /// The FMM, where sums of at least `fmm_from_pairs` pairs go through it.
+    pub fmm: Option<Arc<Fmm>>,
+    pub fmm_from_pairs: u64,
+    /// What the point sums did (direct and through the FMM).
+    counts: Arc<Mutex<SumsStats>>,
+}
+
+impl CpuEvaluator {
+    /// The evaluator of `run.sums` (`tolerance`: the FMM's relative far-field error).
+    pub fn with_sums(sums: SumsChoice, tolerance: f64) -> CpuEvaluator {
+        let fmm = || Some(Arc::new(Fmm::new(FmmParams::for_tolerance(tolerance))));
+        match sums {
+            SumsChoice::Direct => CpuEvaluator::default(),
+            SumsChoice::Fmm => CpuEvaluator {
+                fmm: fmm(),
+                fmm_from_pairs: 0,
+                ..Default::default()
+            },
+            SumsChoice::Auto => CpuEvaluator {
+                fmm: fmm(),
+                fmm_from_pairs: AUTO_FMM_PAIRS,
+                ..Default::default()
+            },
+        }
+    }
+
+    fn count(&self, fmm: bool, pairs: f64, t0: Instant) {
+        let dt = t0.elapsed().as_secs_f64();
+        let mut s = self.counts.lock().expect("sums stats");
+        if fmm {
+            s.fmm_sums += 1;
+            s.fmm_pairs += pairs;
+            s.fmm_seconds += dt;
+        } else {
+            s.direct_sums += 1;
+            s.direct_pairs += pairs;
+            s.direct_seconds += dt;
+        }
+    }
+
+    /// The FMM, if a sum of `targets` × `sources` goes through it.
+    pub fn fmm_for(&self, targets: usize, sources: usize) -> Option<&Fmm> {
+        let pairs = targets as u64 * sources as u64;
+        self.fmm
+            .as_deref()
+            .filter(|_| pairs >= self.fmm_from_pairs && pairs > 0)
+    }
 }
 
 impl Evaluator for CpuEvaluator {
     fn name(&self) -> String {
-        format!("cpu (rayon, {} threads, f64)", rayon::current_num_threads())
+        let sums = match &self.fmm {
+            None => String::new(),
+            Some(f) => format!(
+                ", FMM order {} from {} pairs",
+                f.params.order, self.fmm_from_pairs
+            ),
+        };
+        format!(
+            "cpu (rayon, {} threads, f64{sums})",
+            rayon::current_num_threads()
+        )
     }
 
     fn point_velocities(
@@ -44,6 +111,14 @@ impl Evaluator for CpuEvaluator {
         assert_eq!(targets.len(), out.len(), "one output per target");
         let eps2 = epsilon * epsilon;
         let c = prefactor(viscosity);
+        let t0 = Instant::now();
+        let pairs = (targets.len() * sources.len()) as f64;
+        if let Some(f) = self.fmm_for(targets.len(), sources.len()) {
+            f.velocities(targets, sources, forces, eps2, out);
+            out.par_iter_mut().for_each(|u| *u *= c);
+            self.count(true, pairs, t0);
+            return;
+        }
         let soa = PointSoa::new(sources, forces);
         let all = 0..soa.len();
         out.par_chunks_mut(self.params.chunk)
@@ -53,6 +128,13 @@ impl Evaluator for CpuEvaluator {
                     *u = soa.velocity(x, all.clone(), eps2) * c;
                 }
             });
+        self.count(false, pairs, t0);
+    }
+
+    fn sums_stats(&self) -> Option<SumsStats> {
+        let mut s = self.counts.lock().expect("sums stats").clone();
+        s.fmm = self.fmm.as_ref().map(|f| f.stats());
+        Some(s)
     }
 
     fn surface_velocities(
@@ -76,20 +158,44 @@ impl Evaluator for CpuEvaluator {
         // element e's points are 7e..7e+7.
         let far = surface.all_far_forces(density);
         let soa = PointSoa::new(surface.far_points.as_flattened(), far.as_flattened());
-        out.par_chunks_mut(self.params.chunk)
-            .zip(targets.par_chunks(self.params.chunk))
+        let t0 = Instant::now();
+        let pairs = (targets.len() * soa.len()) as f64;
+        // Through the FMM: the far rule of every element, less that of the near ones.
+        let mut all_far = Vec::new();
+        if let Some(f) = self.fmm_for(targets.len(), soa.len()) {
+            all_far = vec![DVec3::ZERO; targets.len()];
+            f.velocities(
+                targets,
+                surface.far_points.as_flattened(),
+                far.as_flattened(),
+                eps2,
+                &mut all_far,
+            );
+            self.count(true, pairs, t0);
+        }
+        let chunk = self.params.chunk;
+        out.par_chunks_mut(chunk)
+            .zip(targets.par_chunks(chunk))
+            .enumerate()
             .for_each_init(
                 || (Scratch::default(), Vec::new()),
-                |(scratch, near), (o, t)| {
-                    for (u, &x) in o.iter_mut().zip(t) {
+                |(scratch, near), (ci, (o, t))| {
+                    for (q, (u, &x)) in o.iter_mut().zip(t).enumerate() {
                         surface.near_elements(x, near);
                         let mut acc = DVec3::ZERO;
-                        let mut start = 0;
-                        for &e in near.iter() {
-                            acc += soa.velocity(x, start..7 * e, eps2);
-                            start = 7 * e + 7;
+                        if all_far.is_empty() {
+                            let mut start = 0;
+                            for &e in near.iter() {
+                                acc += soa.velocity(x, start..7 * e, eps2);
+                                start = 7 * e + 7;
+                            }
+                            acc += soa.velocity(x, start..soa.len(), eps2);
+                        } else {
+                            acc = all_far[ci * chunk + q];
+                            for &e in near.iter() {
+                                acc -= soa.velocity(x, 7 * e..7 * e + 7, eps2);
+                            }
                         }
-                        acc += soa.velocity(x, start..soa.len(), eps2);
                         for &e in near.iter() {
                             let el = &surface.mesh.elements[e];
                             let d: [DVec3; 6] = std::array::from_fn(|k| density[el[k]]);

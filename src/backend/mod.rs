@@ -36,6 +36,43 @@ pub enum PrecisionChoice {
     F64,
 }
 
+/// How the CPU evaluator sums point forces (`run.sums`): directly (every pair), through the
+/// fast multipole method ([`crate::fmm`]; far field to `run.fmm_tolerance`), or "auto":
+/// the FMM from [`cpu::AUTO_FMM_PAIRS`] target–source pairs on, directly below. A GPU
+/// evaluator always sums directly on the device.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SumsChoice {
+    #[default]
+    Auto,
+    Direct,
+    Fmm,
+}
+
+/// What a CPU evaluator's point sums did so far: how many went which way, their
+/// target–source pairs and seconds (the surface sums' far rule through the FMM counted with
+/// the FMM), and the FMM's own account.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct SumsStats {
+    pub direct_sums: u64,
+    pub direct_pairs: f64,
+    pub direct_seconds: f64,
+    pub fmm_sums: u64,
+    pub fmm_pairs: f64,
+    pub fmm_seconds: f64,
+    pub fmm: Option<crate::fmm::FmmStats>,
+}
+
+impl SumsChoice {
+    pub fn name(self) -> &'static str {
+        match self {
+            SumsChoice::Auto => "auto",
+            SumsChoice::Direct => "direct",
+            SumsChoice::Fmm => "fmm",
+        }
+    }
+}
+
 impl BackendChoice {
     pub fn name(self) -> &'static str {
         match self {
@@ -200,6 +237,11 @@ pub trait Evaluator: Send + Sync {
         "f64"
     }
 
+    /// What the point sums did so far (None: not counted, a GPU evaluator).
+    fn sums_stats(&self) -> Option<SumsStats> {
+        None
+    }
+
     /// Host↔device traffic so far (None: a CPU evaluator, nothing crosses a bus).
     fn transfers(&self) -> Option<gpu::Transfers> {
         None
@@ -361,6 +403,8 @@ pub trait DeviceCoupling: Send + Sync {
 pub fn open(
     backend: BackendChoice,
     precision: PrecisionChoice,
+    sums: SumsChoice,
+    fmm_tolerance: f64,
     source: &str,
 ) -> crate::error::Result<Box<dyn Evaluator>> {
     use gpu::{choose, Choice, GpuDevice, GpuEvaluator, Precision};
@@ -369,8 +413,10 @@ pub fn open(
         PrecisionChoice::F32 => Some(Precision::F32),
         PrecisionChoice::F64 => Some(Precision::F64),
     };
+    let cpu = || Box::new(cpu::CpuEvaluator::with_sums(sums, fmm_tolerance));
     let choice = match backend {
-        BackendChoice::Cpu => return Ok(Box::new(cpu::CpuEvaluator::default())),
+        _ if sums == SumsChoice::Fmm => return Ok(cpu()),
+        BackendChoice::Cpu => return Ok(cpu()),
         BackendChoice::Auto => Choice::Hardware,
         BackendChoice::Gpu => Choice::Any,
     };
@@ -379,7 +425,7 @@ pub fn open(
             let dev = GpuDevice::open(&adapter, summary, want)?;
             Ok(Box::new(GpuEvaluator::new(dev)))
         }
-        None if choice == Choice::Hardware => Ok(Box::new(cpu::CpuEvaluator::default())),
+        None if choice == Choice::Hardware => Ok(cpu()),
         None => Err(crate::error::Error::Config {
             file: source.into(),
             message: "run.backend = \"gpu\": wgpu finds no GPU adapter on this machine (see \

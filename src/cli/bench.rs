@@ -77,6 +77,32 @@ fn print_text(r: &BenchReport) {
             t.bytes_up_per_rhs, t.bytes_down_per_rhs, t.submissions_per_rhs
         )
     });
+    let sums_lines: Vec<String> = r.sums.as_ref().map_or(Vec::new(), |s| {
+        let mut v = vec![format!(
+            "  point sums per right-hand side     {:.1} direct ({:.3e} pairs, {:.0} % of the time), {:.1} through the FMM ({:.3e} pairs, {:.0} %)",
+            s.direct_sums_per_rhs,
+            s.direct_pairs_per_rhs,
+            100.0 * s.direct_share,
+            s.fmm_sums_per_rhs,
+            s.fmm_pairs_per_rhs,
+            100.0 * s.fmm_share
+        )];
+        if let (Some(p), Some(order)) = (s.fmm_parts_share, s.fmm_order) {
+            if s.fmm_sums_per_rhs > 0.0 {
+                v.push(format!(
+                    "  FMM (order {order}, depth {}, ranks {:?})  operators {:.0} %, trees {:.0} %, upward {:.0} %, translations {:.0} %, leaves {:.0} % of the time",
+                    s.fmm_depth.unwrap_or(0),
+                    s.fmm_ranks.clone().unwrap_or_default(),
+                    100.0 * p[0],
+                    100.0 * p[1],
+                    100.0 * p[2],
+                    100.0 * p[3],
+                    100.0 * p[4]
+                ));
+            }
+        }
+        v
+    });
     let Some(v) = &r.rotation else {
         outln!(
             "  set-up {:.2} s; anchor solve: {}; coupling sweeps on the {}; network forces on the {}",
@@ -85,6 +111,9 @@ fn print_text(r: &BenchReport) {
         outln!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations{})",
             r.anchor_iterations_per_solve.map_or(String::new(), |k| format!(", {k:.1} conjugate-gradient iterations per anchor solve")));
         if let Some(l) = &transfer_line {
+            outln!("{l}");
+        }
+        for l in &sums_lines {
             outln!("{l}");
         }
         return;
@@ -96,6 +125,9 @@ fn print_text(r: &BenchReport) {
     );
     outln!("  one right-hand side, fast path     {fast_ms:10.2} ms  ({iterations} coupling iterations)");
     if let Some(l) = &transfer_line {
+        outln!("{l}");
+    }
+    for l in &sums_lines {
         outln!("{l}");
     }
     match (v.rhs_ms_bruteforce, v.fast_vs_bruteforce_velocity_rel) {

@@ -332,7 +332,13 @@ pub fn flow(dir: &Path, req: &FlowRequest) -> Result<FlowOutput> {
         within: None,
     });
     let g = grid(&s, &region, req.grid.as_deref())?;
-    let eval = crate::backend::open(req.backend, cfg.config.run.precision, "--backend")?;
+    let eval = crate::backend::open(
+        req.backend,
+        cfg.config.run.precision,
+        cfg.config.run.sums,
+        cfg.config.run.fmm_tolerance,
+        "--backend",
+    )?;
     let parts = model.velocities(eval.as_ref(), &s, &g.points(), true)?;
     std::fs::create_dir_all(&req.out).map_err(|e| Error::io(&req.out, e))?;
     let tag = match region {

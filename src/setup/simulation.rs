@@ -98,7 +98,13 @@ pub fn simulation(cfg: LoadedConfig, cached: Option<NewtonianRef>) -> Result<Sim
     let network = crate::setup::network(&cfg)?
         .unwrap_or_else(|| Network::new(Vec::new(), Vec::new(), Links::default()));
     check_start(&cfg, &network)?;
-    let eval = crate::backend::open(c.run.backend, c.run.precision, &cfg.source)?;
+    let eval = crate::backend::open(
+        c.run.backend,
+        c.run.precision,
+        c.run.sums,
+        c.run.fmm_tolerance,
+        &cfg.source,
+    )?;
     let model = crate::setup::swimmer::model(&cfg)?;
     // Again with what the files held.
     resources::check(

@@ -1,0 +1,248 @@
+//! The fast multipole method (`run.sums = "fmm"`) against the direct sums it replaces: a
+//! random cloud, a disturbed lattice with nodes pressed against a body, separate targets
+//! (a swimmer's nodes among the network), every velocity component, at two tolerances (the
+//! error must stay below each and fall with it); the evaluator's sums and surface sums
+//! through it; determinism; bad settings refused with their names.
+
+use glam::DVec3;
+use swimnet::backend::cpu::CpuEvaluator;
+use swimnet::backend::{Evaluator, SumsChoice};
+use swimnet::fmm::{Fmm, FmmParams};
+use swimnet::rng::SplitMix64;
+
+const EPS: f64 = 0.0796;
+
+fn cloud(n: usize, seed: u64) -> (Vec<DVec3>, Vec<DVec3>) {
+    let mut r = SplitMix64::new(seed);
+    let side = (n as f64).cbrt() * 1.24;
+    let mut u = || r.uniform() - 0.5;
+    let p = (0..n).map(|_| DVec3::new(u(), u(), u()) * side).collect();
+    let f = (0..n).map(|_| DVec3::new(u(), u(), u())).collect();
+    (p, f)
+}
+
+/// An n × n × n lattice (spacing 1.24 μm) disturbed by up to 20 % of the spacing, and 200
+/// nodes pressed within 0.01 μm of a sphere of radius 1 μm at its centre (the lattice's
+/// nodes inside it removed), forces of one sign plus noise.
+fn lattice_with_pressed_nodes(n: usize, seed: u64) -> (Vec<DVec3>, Vec<DVec3>) {
+    let mut r = SplitMix64::new(seed);
+    let h = 1.24;
+    let c = DVec3::splat((n as f64 - 1.0) * 0.5 * h);
+    let mut p = Vec::new();
+    for i in 0..n * n * n {
+        let q = DVec3::new((i % n) as f64, ((i / n) % n) as f64, (i / (n * n)) as f64) * h
+            + DVec3::new(r.uniform() - 0.5, r.uniform() - 0.5, r.uniform() - 0.5) * (0.2 * h);
+        if (q - c).length() > 1.1 {
+            p.push(q);
+        }
+    }
+    for _ in 0..200 {
+        let d = DVec3::new(r.uniform() - 0.5, r.uniform() - 0.5, r.uniform() - 0.5).normalize();
+        p.push(c + d * (1.0 + 0.01 * r.uniform()));
+    }
+    let f = (0..p.len())
+        .map(|_| DVec3::new(0.3, -0.2, 1.0) + DVec3::new(r.uniform(), r.uniform(), r.uniform()))
+        .collect();
+    (p, f)
+}
+
+/// The largest error of any component relative to the largest velocity component.
+fn error(a: &[DVec3], b: &[DVec3]) -> f64 {
+    let scale = b.iter().map(|v| v.abs().max_element()).fold(0.0, f64::max);
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (*x - *y).abs().max_element())
+        .fold(0.0, f64::max)
+        / scale
+}
+
+fn direct(targets: &[DVec3], sources: &[DVec3], forces: &[DVec3]) -> Vec<DVec3> {
+    let mut out = vec![DVec3::ZERO; targets.len()];
+    CpuEvaluator::default().point_velocities(targets, sources, forces, EPS, 1.0, &mut out);
+    out
+}
+
+fn through_fmm(tol: f64, targets: &[DVec3], sources: &[DVec3], forces: &[DVec3]) -> Vec<DVec3> {
+    let mut out = vec![DVec3::ZERO; targets.len()];
+    CpuEvaluator::with_sums(SumsChoice::Fmm, tol)
+        .point_velocities(targets, sources, forces, EPS, 1.0, &mut out);
+    out
+}
+
+/// Errors at tolerances 1e-3 and 1e-4 for one problem: each below its tolerance, the
+/// tighter one smaller by at least a factor 3, and the tree really used.
+fn check(name: &str, targets: &[DVec3], sources: &[DVec3], forces: &[DVec3]) {
+    let exact = direct(targets, sources, forces);
+    let mut last = f64::INFINITY;
+    for tol in [1e-3, 1e-4] {
+        let e = CpuEvaluator::with_sums(SumsChoice::Fmm, tol);
+        let mut out = vec![DVec3::ZERO; targets.len()];
+        e.point_velocities(targets, sources, forces, EPS, 1.0, &mut out);
+        let err = error(&out, &exact);
+        let s = e.sums_stats().expect("a CPU evaluator counts its sums");
+        let f = s.fmm.expect("the FMM's account");
+        eprintln!(
+            "{name}, tolerance {tol:.0e}: error {err:.2e} (order {}, depth {}, ranks {:?})",
+            e.fmm.as_ref().unwrap().params.order,
+            f.depth,
+            f.ranks
+        );
+        assert_eq!(f.calls, 1, "{name}: the sum went through the tree");
+        assert!(err <= tol, "{name}, tolerance {tol:.0e}: error {err:.2e}");
+        assert!(err < last / 3.0, "{name}: {err:.2e} after {last:.2e}");
+        last = err;
+    }
+}
+
+#[test]
+fn a_random_cloud_matches_the_direct_sum() {
+    let (p, f) = cloud(12_000, 1);
+    check("random cloud", &p, &p, &f);
+}
+
+#[test]
+fn a_disturbed_lattice_with_pressed_nodes_matches_the_direct_sum() {
+    let (p, f) = lattice_with_pressed_nodes(26, 2);
+    check("lattice with pressed nodes", &p, &p, &f);
+}
+
+/// Targets apart from the sources: a swimmer's worth of points (a cluster 6 μm long) inside
+/// the network, the network's sums at them, and the cluster's sums at the network.
+#[test]
+fn separate_targets_and_sources_match_the_direct_sum() {
+    let (net, fnet) = lattice_with_pressed_nodes(34, 3);
+    let mut r = SplitMix64::new(4);
+    let c = DVec3::splat(16.5 * 1.24);
+    let swimmer: Vec<DVec3> = (0..3000)
+        .map(|_| {
+            c + DVec3::new(
+                6.0 * (r.uniform() - 0.5),
+                r.uniform() - 0.5,
+                r.uniform() - 0.5,
+            )
+        })
+        .collect();
+    let fs: Vec<DVec3> = (0..3000)
+        .map(|_| DVec3::new(r.uniform(), -1.0, 0.5))
+        .collect();
+    check("network at the swimmer", &swimmer, &net, &fnet);
+    let exact = direct(&net, &swimmer, &fs);
+    let got = through_fmm(1e-4, &net, &swimmer, &fs);
+    let err = error(&got, &exact);
+    eprintln!("swimmer at the network: {err:.2e}");
+    assert!(err <= 1e-4, "swimmer at the network: {err:.2e}");
+}
+
+/// The same inputs give the same bits, whatever the number of threads.
+#[test]
+fn the_fmm_is_deterministic_across_threads() {
+    let (p, f) = cloud(8_000, 5);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| through_fmm(1e-3, &p, &p, &f))
+    };
+    let (a, b, c) = (run(1), run(2), run(2));
+    assert!(a == b && b == c, "the FMM's sums differ between runs");
+}
+
+/// Where a tree cannot pay (a few points, all in one place) the FMM sums directly, to the
+/// last bit.
+#[test]
+fn small_and_degenerate_sums_are_exact() {
+    let (p, f) = cloud(50, 6);
+    assert_eq!(through_fmm(1e-3, &p, &p, &f), direct(&p, &p, &f));
+    let same = vec![DVec3::new(1.0, 2.0, 3.0); 3000];
+    let fs = vec![DVec3::X; 3000];
+    assert_eq!(
+        through_fmm(1e-3, &same, &same, &fs),
+        direct(&same, &same, &fs)
+    );
+}
+
+#[test]
+fn the_order_follows_the_tolerance_and_bad_parameters_are_named() {
+    let orders: Vec<usize> = [1e-2, 1e-3, 1e-4, 1e-5]
+        .iter()
+        .map(|&t| FmmParams::for_tolerance(t).order)
+        .collect();
+    assert!(orders.windows(2).all(|w| w[0] <= w[1]), "{orders:?}");
+    let bad = FmmParams {
+        order: 1,
+        tolerance: 1e-4,
+    };
+    assert!(bad.check().unwrap_err().contains("order 1"));
+    let bad = FmmParams {
+        order: 5,
+        tolerance: 2.0,
+    };
+    assert!(bad.check().unwrap_err().contains("truncation 2"));
+    let _ = Fmm::new(FmmParams::for_tolerance(1e-3));
+}
+
+/// The swimmer's surface sums at a network around it (the far rule's points through the
+/// FMM, less those of the elements near each target, plus the near elements' adaptive
+/// quadrature) against the direct far rule, at targets far and just off the surface.
+#[test]
+fn surface_sums_through_the_fmm_match_the_direct_ones() {
+    use swimnet::config::{Config, LoadedConfig};
+    let mut c = Config::default();
+    c.mesh.body_vertices = 42;
+    c.mesh.flagellum_around = 4;
+    c.mesh.flagellum_along = 24;
+    let cfg = LoadedConfig {
+        config: c,
+        ..LoadedConfig::builtin()
+    };
+    let (m, sol, _) =
+        swimnet::setup::swimmer::newtonian(&cfg, &CpuEvaluator::default()).expect("a swimmer");
+    let s = &m.surface;
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for n in &s.mesh.nodes {
+        lo = lo.min(*n);
+        hi = hi.max(*n);
+    }
+    // a disturbed lattice around the swimmer, 40 000 nodes, its own nodes' neighbourhood left
+    let mut r = SplitMix64::new(8);
+    let mid = 0.5 * (lo + hi);
+    let mut targets: Vec<DVec3> = (0..40_000)
+        .map(|i| {
+            let q = DVec3::new((i % 40) as f64, ((i / 40) % 40) as f64, (i / 1600) as f64)
+                - DVec3::new(19.5, 19.5, 12.0);
+            mid + q * 0.62 + DVec3::new(r.uniform(), r.uniform(), r.uniform()) * 0.05
+        })
+        .filter(|x| s.mesh.nodes.iter().all(|n| (*x - *n).length() > 0.05))
+        .collect();
+    let ne = s.mesh.elements.len();
+    for (e, d) in [(3usize, 0.002), (40, 0.01), (ne / 2, 0.05), (ne - 1, 0.02)] {
+        let (x, _, _) = s.mesh.element(e).eval(0.2, 0.3);
+        targets.push(x + s.mesh.normal(e, 0.2, 0.3) * d);
+    }
+    let mut exact = vec![DVec3::ZERO; targets.len()];
+    CpuEvaluator::default().surface_velocities(
+        &targets,
+        s,
+        &sol.traction,
+        m.epsilon,
+        1.0,
+        &mut exact,
+    );
+    let e = CpuEvaluator::with_sums(SumsChoice::Fmm, 1e-4);
+    let mut got = vec![DVec3::ZERO; targets.len()];
+    e.surface_velocities(&targets, s, &sol.traction, m.epsilon, 1.0, &mut got);
+    let err = error(&got, &exact);
+    let f = e.sums_stats().unwrap().fmm.unwrap();
+    eprintln!(
+        "surface sums at {} targets: error {err:.2e} (depth {}, ranks {:?})",
+        targets.len(),
+        f.depth,
+        f.ranks
+    );
+    assert_eq!(f.calls, 1, "the far rule went through the tree");
+    assert!(err <= 1e-4, "surface sums through the FMM: {err:.2e}");
+    let near = targets.len() - 4;
+    let en = error(&got[near..], &exact[near..]);
+    assert!(en <= 1e-4, "targets just off the surface: {en:.2e}");
+}
