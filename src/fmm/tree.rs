@@ -251,8 +251,8 @@ mod tests {
         let cost = CostModel {
             pair: 1e-9,
             near_pair: 1.5e-9,
-            m2l: 1e-6,
-            per_box: 2e-6,
+            m2l: 1e-8,
+            per_box: 1e-8,
         };
         let t = Octree::build(&pts, &pts, &cost).expect("a tree");
         let s = t.side(t.depth);
