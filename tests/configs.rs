@@ -33,8 +33,13 @@ fn is_sweep(p: &std::path::Path) -> bool {
         .any(|l| l.trim() == "[grid]")
 }
 
-/// The size ladder of issue 13 (every other run config has the paper's lattice).
-const LARGE: [&str; 3] = ["large_lattice.toml", "lattice_1e4.toml", "lattice_1e5.toml"];
+/// The size ladder of issues 13 and 27 (every other run config has the paper's lattice).
+const LARGE: [&str; 4] = [
+    "large_lattice.toml",
+    "lattice_1e4.toml",
+    "lattice_1e5.toml",
+    "lattice_1e6.toml",
+];
 
 #[test]
 fn every_shipped_config_loads_and_builds_its_network() {

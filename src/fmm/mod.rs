@@ -125,8 +125,8 @@ const NEIGHBOURS: [[i64; 3]; 27] = {
     v
 };
 
-/// Operators kept at most (a run meets a few box sides; more means the cloud changes size).
-const KEEP_OPS: usize = 32;
+/// Operators kept at most (a run meets a few box sides; at order 6 one level's take 70 MB).
+const KEEP_OPS: usize = 12;
 
 impl Fmm {
     pub fn new(params: FmmParams) -> Fmm {
