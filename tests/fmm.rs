@@ -246,3 +246,81 @@ fn surface_sums_through_the_fmm_match_the_direct_ones() {
     let en = error(&got[near..], &exact[near..]);
     assert!(en <= 1e-4, "targets just off the surface: {en:.2e}");
 }
+
+/// A lattice of 10 × 20 × 20 nodes (both anchor solvers' products and every network sum
+/// through the FMM) with the coarse swimmer 1.5 spacings inside it, one coupled right-hand
+/// side at a disturbed state: `run.sums = "fmm"` against `"direct"`, node velocities (of the
+/// largest) and U, Ω_B, Ω_F (relative) within the FMM's tolerance.
+#[test]
+fn a_coupled_right_hand_side_through_the_fmm_matches_the_direct_one() {
+    use swimnet::config::{Config, LoadedConfig};
+    use swimnet::ode::Rhs;
+    let sim = |sums: &str, solver: &str| {
+        let text = format!(
+            r#"
+[mesh]
+body_vertices = 30
+flagellum_around = 4
+flagellum_along = 16
+[network]
+nodes = [10, 20, 20]
+stiffness = 25.0
+[run]
+backend = "cpu"
+sums = "{sums}"
+fmm_tolerance = 1e-3
+[run.coupling]
+anchor_solver = "{solver}"
+"#
+        );
+        let config: Config = toml::from_str(&text).unwrap();
+        let cfg = LoadedConfig {
+            config,
+            ..LoadedConfig::builtin()
+        };
+        let sim = swimnet::setup::simulation(cfg.clone(), None).unwrap();
+        let (lo, _) = sim.network_box.unwrap();
+        let s = cfg
+            .config
+            .network
+            .spacing_or_default(cfg.config.swimmer.body_radius);
+        let mut y = sim.y.clone();
+        let layout = sim.dynamics.layout;
+        let mut c = layout.view(&y).centre();
+        c.x = lo.x + 1.5 * s;
+        layout.view_mut(&mut y).set_centre(c);
+        // every free node moved a little, so that the links pull
+        let mut r = SplitMix64::new(9);
+        for k in 0..layout.nodes {
+            if !sim.dynamics.network.anchored[k] {
+                let p = layout.view(&y).node(k);
+                let d = DVec3::new(r.uniform() - 0.5, r.uniform() - 0.5, r.uniform() - 0.5);
+                layout.view_mut(&mut y).set_node(k, p + d * (0.1 * s));
+            }
+        }
+        (sim, y)
+    };
+    for solver in ["dense", "iterative"] {
+        let (mut a, y) = sim("direct", solver);
+        let (mut b, _) = sim("fmm", solver);
+        let mut dy = vec![0.0; y.len()];
+        a.dynamics.eval(0.0, &y, &mut dy).unwrap();
+        b.dynamics.eval(0.0, &y, &mut dy).unwrap();
+        let (ra, rb) = (&a.dynamics.last, &b.dynamics.last);
+        let node = error(&rb.node_velocity, &ra.node_velocity);
+        let rel = |x: DVec3, y: DVec3| (x - y).length() / y.length();
+        let (du, dob) = (
+            rel(rb.velocity, ra.velocity),
+            rel(rb.body_rate, ra.body_rate),
+        );
+        let dof = (rb.motor_rate - ra.motor_rate).abs() / ra.motor_rate.abs();
+        let s = b.dynamics.eval.sums_stats().unwrap();
+        eprintln!(
+            "{solver}: nodes {node:.2e}, U {du:.2e}, Ω_B {dob:.2e}, Ω_F {dof:.2e}; {} sums through the FMM, {} direct",
+            s.fmm.as_ref().map_or(0, |f| f.calls),
+            s.direct_sums + s.fmm.as_ref().map_or(0, |f| f.direct_calls)
+        );
+        assert!(s.fmm.unwrap().calls > 0, "the tree was used");
+        assert!(node <= 1e-3 && du <= 1e-3 && dob <= 1e-3 && dof <= 1e-3);
+    }
+}
