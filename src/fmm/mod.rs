@@ -246,7 +246,6 @@ impl Fmm {
         };
         let sp: Vec<DVec3> = tree.src_order.iter().map(|&i| sources[i]).collect();
         let sf: Vec<DVec3> = tree.src_order.iter().map(|&i| forces[i]).collect();
-        let soa = PointSoa::new(&sp, &sf);
         let ops: Vec<Option<Arc<LevelOps>>> = (0..=depth)
             .map(|l| {
                 (l >= 2).then(|| self.ops_for(tree.leaf_exponent + 4 * (depth - l) as i32, eps2))
@@ -453,18 +452,18 @@ impl Fmm {
                 let (key, range) = &tree.tgt_leaves[ti];
                 let c = tree.centre(depth, *key);
                 let lb = &lfull_parent[ti * n3..(ti + 1) * n3];
-                let mut near: Vec<std::ops::Range<usize>> = Vec::with_capacity(27);
-                for dx in -1..=1i64 {
-                    for dy in -1..=1i64 {
-                        for dz in -1..=1i64 {
-                            if let Some(nk) = shifted(*key, [dx, dy, dz], depth) {
-                                if let Ok(si) = leaf_keys.binary_search(&nk) {
-                                    near.push(leaves[si].1.clone());
-                                }
-                            }
+                // the near field's sources gathered into one run (one long vector loop
+                // per target instead of 27 short ones)
+                let (mut np, mut nf) = (Vec::new(), Vec::new());
+                for d in NEIGHBOURS {
+                    if let Some(nk) = shifted(*key, d, depth) {
+                        if let Ok(si) = leaf_keys.binary_search(&nk) {
+                            np.extend_from_slice(&sp[leaves[si].1.clone()]);
+                            nf.extend_from_slice(&sf[leaves[si].1.clone()]);
                         }
                     }
                 }
+                let near = PointSoa::new(&np, &nf);
                 let (mut sx, mut sy, mut sz) =
                     ([0.0; MAX_ORDER], [0.0; MAX_ORDER], [0.0; MAX_ORDER]);
                 let mut n = 0u64;
@@ -487,12 +486,8 @@ impl Fmm {
                             }
                         }
                     }
-                    let mut v = DVec3::from(acc);
-                    for r in &near {
-                        v += soa.velocity(x, r.clone(), eps2);
-                        n += r.len() as u64;
-                    }
-                    *u = v;
+                    *u = DVec3::from(acc) + near.velocity(x, 0..near.len(), eps2);
+                    n += near.len() as u64;
                 }
                 n
             })
