@@ -228,6 +228,13 @@ pub fn bench(cfg: &LoadedConfig, opts: BenchOptions) -> Result<BenchReport> {
     let mut times = Vec::new();
     let mut iterations = 0;
     let repeat = opts.repeat.max(1);
+    // One untimed evaluation at a moved state (at y0 the network's forces may all vanish and
+    // its sums be skipped): what a run makes once — the FMM's translation operators — is
+    // made before the timing, as it is before a run's first step.
+    for ((yi, y0i), d) in y.iter_mut().zip(&y0).zip(&dy0) {
+        *yi = y0i + 0.5 * BENCH_DT * d;
+    }
+    sim.dynamics.eval(0.5 * BENCH_DT, &y, &mut dy)?;
     let before = sim.dynamics.eval.transfers();
     let sums_before = sim.dynamics.eval.sums_stats();
     for k in 0..repeat {
