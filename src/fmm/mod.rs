@@ -126,7 +126,7 @@ const NEIGHBOURS: [[i64; 3]; 27] = {
 };
 
 /// Operators kept at most (a run meets a few box sides; at order 6 one level's take 70 MB).
-const KEEP_OPS: usize = 12;
+const KEEP_OPS: usize = 8;
 
 impl Fmm {
     pub fn new(params: FmmParams) -> Fmm {

@@ -20,6 +20,8 @@ pub struct Sizes {
     pub anchors: f64,
     /// How the anchor block will be solved (its dense factors count only when dense).
     pub anchor_solver: crate::solve::AnchorSolverChoice,
+    /// The FMM's order where the network's sums may go through it (`run.sums`).
+    pub fmm_order: Option<usize>,
 }
 
 impl Sizes {
@@ -60,7 +62,21 @@ impl Sizes {
             links,
             anchors,
             anchor_solver: c.run.coupling.anchor_solver,
+            fmm_order: fmm_order(c, nodes),
         }
+    }
+
+    /// The FMM's memory: the operators it keeps (at most 8 levels, each 316 k × k
+    /// translations and a 3p³ × k basis, k ≈ 0.26 · 3p³ as measured at orders 4–7) and, per
+    /// sum, its sorted copies and expansions (≈ 300 bytes a point).
+    fn fmm_bytes(&self) -> f64 {
+        let Some(p) = self.fmm_order else {
+            return 0.0;
+        };
+        let n3 = 3.0 * (p as f64).powi(3);
+        let k = 0.26 * n3;
+        8.0 * 8.0 * (316.0 * k * k + n3 * k)
+            + 300.0 * (self.network_nodes + self.swimmer_nodes)
     }
 
     /// Bytes the run will hold at its peak.
@@ -78,10 +94,23 @@ impl Sizes {
             + 120.0 * self.links
             + 8.0 * 12.0 * state
             + 2.0e4 * self.swimmer_nodes
+            + self.fmm_bytes()
     }
 }
 
 /// Memory the system says is available (`MemAvailable` of /proc/meminfo), where it says so.
+/// The FMM's order if a config's network sums may go through it: `run.sums = "fmm"`, or
+/// "auto" with a node → node sum past the crossover.
+pub fn fmm_order(c: &Config, nodes: f64) -> Option<usize> {
+    use crate::backend::SumsChoice;
+    let through = match c.run.sums {
+        SumsChoice::Direct => false,
+        SumsChoice::Fmm => true,
+        SumsChoice::Auto => nodes * nodes >= crate::backend::cpu::AUTO_FMM_PAIRS as f64,
+    };
+    through.then(|| crate::fmm::FmmParams::for_tolerance(c.run.fmm_tolerance).order)
+}
+
 pub fn available_bytes() -> Option<f64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
     let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;

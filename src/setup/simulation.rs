@@ -114,6 +114,7 @@ pub fn simulation(cfg: LoadedConfig, cached: Option<NewtonianRef>) -> Result<Sim
             links: network.links.len() as f64,
             anchors: network.anchor_count() as f64,
             anchor_solver: c.run.coupling.anchor_solver,
+            fmm_order: resources::fmm_order(&c, network.node_count() as f64),
         },
         &cfg.source,
     )?;
