@@ -64,7 +64,7 @@ fn direct(targets: &[DVec3], sources: &[DVec3], forces: &[DVec3]) -> Vec<DVec3> 
 
 fn through_fmm(tol: f64, targets: &[DVec3], sources: &[DVec3], forces: &[DVec3]) -> Vec<DVec3> {
     let mut out = vec![DVec3::ZERO; targets.len()];
-    CpuEvaluator::with_sums(SumsChoice::Fmm, tol)
+    CpuEvaluator::with_sums(SumsChoice::Fmm, tol, 0)
         .point_velocities(targets, sources, forces, EPS, 1.0, &mut out);
     out
 }
@@ -75,7 +75,7 @@ fn check(name: &str, targets: &[DVec3], sources: &[DVec3], forces: &[DVec3]) {
     let exact = direct(targets, sources, forces);
     let mut last = f64::INFINITY;
     for tol in [1e-3, 1e-4] {
-        let e = CpuEvaluator::with_sums(SumsChoice::Fmm, tol);
+        let e = CpuEvaluator::with_sums(SumsChoice::Fmm, tol, 0);
         let mut out = vec![DVec3::ZERO; targets.len()];
         e.point_velocities(targets, sources, forces, EPS, 1.0, &mut out);
         let err = error(&out, &exact);
@@ -180,6 +180,11 @@ fn the_order_follows_the_tolerance_and_bad_parameters_are_named() {
     };
     assert!(bad.check().unwrap_err().contains("truncation 2"));
     let _ = Fmm::new(FmmParams::for_tolerance(1e-3));
+    // "auto" leaves the paper's network (864 nodes) to the direct sums, takes the FMM from
+    // 4096 nodes on; "direct" never does
+    assert!(CpuEvaluator::with_sums(SumsChoice::Auto, 1e-4, 864).fmm.is_none());
+    assert!(CpuEvaluator::with_sums(SumsChoice::Auto, 1e-4, 10_240).fmm.is_some());
+    assert!(CpuEvaluator::with_sums(SumsChoice::Direct, 1e-4, 10_240).fmm.is_none());
 }
 
 /// The swimmer's surface sums at a network around it (the far rule's points through the
@@ -229,7 +234,7 @@ fn surface_sums_through_the_fmm_match_the_direct_ones() {
         1.0,
         &mut exact,
     );
-    let e = CpuEvaluator::with_sums(SumsChoice::Fmm, 1e-4);
+    let e = CpuEvaluator::with_sums(SumsChoice::Fmm, 1e-4, 0);
     let mut got = vec![DVec3::ZERO; targets.len()];
     e.surface_velocities(&targets, s, &sol.traction, m.epsilon, 1.0, &mut got);
     let err = error(&got, &exact);

@@ -26,10 +26,14 @@ impl Default for CpuParams {
     }
 }
 
-/// From this many target–source pairs on, `run.sums = "auto"` takes the FMM (measured:
-/// docs/results.md, "The fast multipole method"; the paper's network, 864 nodes, is far
-/// below).
-pub const AUTO_FMM_PAIRS: u64 = 50_000_000;
+/// `run.sums = "auto"` takes the FMM for networks of at least [`AUTO_FMM_NODES`] nodes, and
+/// there for the sums of at least this many target–source pairs (measured: docs/results.md,
+/// "The fast multipole method": lattice_1e5's anchor sums, 4·10⁷ pairs, pay).
+pub const AUTO_FMM_PAIRS: u64 = 10_000_000;
+
+/// The smallest network whose sums `run.sums = "auto"` sends to the FMM: below it (the
+/// paper's 864 nodes included, whatever its swimmer's mesh) every sum is direct.
+pub const AUTO_FMM_NODES: usize = 4096;
 
 #[derive(Clone, Debug, Default)]
 pub struct CpuEvaluator {
@@ -42,11 +46,13 @@ pub struct CpuEvaluator {
 }
 
 impl CpuEvaluator {
-    /// The evaluator of `run.sums` (`tolerance`: the FMM's relative far-field error).
-    pub fn with_sums(sums: SumsChoice, tolerance: f64) -> CpuEvaluator {
+    /// The evaluator of `run.sums` for a network of `network_nodes` (`tolerance`: the FMM's
+    /// relative far-field error).
+    pub fn with_sums(sums: SumsChoice, tolerance: f64, network_nodes: usize) -> CpuEvaluator {
         let fmm = || Some(Arc::new(Fmm::new(FmmParams::for_tolerance(tolerance))));
         match sums {
             SumsChoice::Direct => CpuEvaluator::default(),
+            SumsChoice::Auto if network_nodes < AUTO_FMM_NODES => CpuEvaluator::default(),
             SumsChoice::Fmm => CpuEvaluator {
                 fmm: fmm(),
                 fmm_from_pairs: 0,

@@ -38,8 +38,9 @@ pub enum PrecisionChoice {
 
 /// How the CPU evaluator sums point forces (`run.sums`): directly (every pair), through the
 /// fast multipole method ([`crate::fmm`]; far field to `run.fmm_tolerance`), or "auto":
-/// the FMM from [`cpu::AUTO_FMM_PAIRS`] target–source pairs on, directly below. A GPU
-/// evaluator always sums directly on the device.
+/// in networks of [`cpu::AUTO_FMM_NODES`] nodes or more the FMM from
+/// [`cpu::AUTO_FMM_PAIRS`] target–source pairs on, directly below. A GPU evaluator always
+/// sums directly on the device.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SumsChoice {
@@ -405,6 +406,7 @@ pub fn open(
     precision: PrecisionChoice,
     sums: SumsChoice,
     fmm_tolerance: f64,
+    network_nodes: usize,
     source: &str,
 ) -> crate::error::Result<Box<dyn Evaluator>> {
     use gpu::{choose, Choice, GpuDevice, GpuEvaluator, Precision};
@@ -413,7 +415,13 @@ pub fn open(
         PrecisionChoice::F32 => Some(Precision::F32),
         PrecisionChoice::F64 => Some(Precision::F64),
     };
-    let cpu = || Box::new(cpu::CpuEvaluator::with_sums(sums, fmm_tolerance));
+    let cpu = || {
+        Box::new(cpu::CpuEvaluator::with_sums(
+            sums,
+            fmm_tolerance,
+            network_nodes,
+        ))
+    };
     let choice = match backend {
         _ if sums == SumsChoice::Fmm => return Ok(cpu()),
         BackendChoice::Cpu => return Ok(cpu()),

@@ -337,6 +337,7 @@ pub fn flow(dir: &Path, req: &FlowRequest) -> Result<FlowOutput> {
         cfg.config.run.precision,
         cfg.config.run.sums,
         cfg.config.run.fmm_tolerance,
+        s.positions.len(),
         "--backend",
     )?;
     let parts = model.velocities(eval.as_ref(), &s, &g.points(), true)?;

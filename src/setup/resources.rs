@@ -100,13 +100,13 @@ impl Sizes {
 
 /// Memory the system says is available (`MemAvailable` of /proc/meminfo), where it says so.
 /// The FMM's order if a config's network sums may go through it: `run.sums = "fmm"`, or
-/// "auto" with a node → node sum past the crossover.
+/// "auto" with a network past the crossover.
 pub fn fmm_order(c: &Config, nodes: f64) -> Option<usize> {
     use crate::backend::SumsChoice;
     let through = match c.run.sums {
         SumsChoice::Direct => false,
         SumsChoice::Fmm => true,
-        SumsChoice::Auto => nodes * nodes >= crate::backend::cpu::AUTO_FMM_PAIRS as f64,
+        SumsChoice::Auto => nodes >= crate::backend::cpu::AUTO_FMM_NODES as f64,
     };
     through.then(|| crate::fmm::FmmParams::for_tolerance(c.run.fmm_tolerance).order)
 }

@@ -103,6 +103,7 @@ pub fn simulation(cfg: LoadedConfig, cached: Option<NewtonianRef>) -> Result<Sim
         c.run.precision,
         c.run.sums,
         c.run.fmm_tolerance,
+        network.node_count(),
         &cfg.source,
     )?;
     let model = crate::setup::swimmer::model(&cfg)?;
