@@ -5,7 +5,8 @@
 //! one line each, then OUT_DIR/fmm_cost.csv and fmm_cost.png/.svg (log₁₀ seconds against
 //! log₁₀ N, direct and FMM, with the fitted exponents in the legend).
 //! cloud: `lattice` (a disturbed cubic lattice, spacing 1.24 μm, the network's), `random`
-//! (uniform in a cube of the same density). Prints one line: N, order, truncation, leaf,
+//! (uniform in a cube of the same density), `anchors` (the four faces of a 25 × s × s
+//! lattice with 25 s² ≈ N: lattice_1e5's anchors at N = 102 400). Prints one line: N, order, truncation, leaf,
 //! the largest error relative to the largest velocity (on ≤ 2000 targets checked against
 //! the direct sum), the FMM's seconds (first call: with its operators; second call: kept),
 //! the direct sum's seconds (measured on the checked targets, scaled to all), the ratio.
@@ -111,10 +112,24 @@ fn one(n: usize, order: usize, trunc: f64, cloud: &str) -> (f64, f64, f64, f64) 
                 DVec3::new(x as f64, y as f64, z as f64) * h + DVec3::new(u(), u(), u()) * 0.2 * h
             })
             .collect(),
+        // the anchors of an nx × s × s lattice (N = nx·s², s = √(N/25)): the nodes on its
+        // four faces along x, as lattice_1e5's 6 300
+        "anchors" => {
+            let s = ((n as f64 / 25.0).sqrt().round() as usize).max(2);
+            let mut v = Vec::new();
+            for i in 0..25 * s * s {
+                let (x, y, z) = (i % 25, (i / 25) % s, i / (25 * s));
+                if y == 0 || z == 0 || y == s - 1 || z == s - 1 {
+                    v.push(DVec3::new(x as f64, y as f64, z as f64) * h);
+                }
+            }
+            v
+        }
         _ => (0..n)
             .map(|_| DVec3::new(u(), u(), u()) * (side as f64 * h))
             .collect(),
     };
+    let n = pts.len();
     let f: Vec<DVec3> = (0..n).map(|_| DVec3::new(u(), u(), u())).collect();
     let eps2 = 0.0796f64 * 0.0796;
     let fmm = Fmm::new(FmmParams {
