@@ -182,9 +182,15 @@ fn the_order_follows_the_tolerance_and_bad_parameters_are_named() {
     let _ = Fmm::new(FmmParams::for_tolerance(1e-3));
     // "auto" leaves the paper's network (864 nodes) to the direct sums, takes the FMM from
     // 4096 nodes on; "direct" never does
-    assert!(CpuEvaluator::with_sums(SumsChoice::Auto, 1e-4, 864).fmm.is_none());
-    assert!(CpuEvaluator::with_sums(SumsChoice::Auto, 1e-4, 10_240).fmm.is_some());
-    assert!(CpuEvaluator::with_sums(SumsChoice::Direct, 1e-4, 10_240).fmm.is_none());
+    assert!(CpuEvaluator::with_sums(SumsChoice::Auto, 1e-4, 864)
+        .fmm
+        .is_none());
+    assert!(CpuEvaluator::with_sums(SumsChoice::Auto, 1e-4, 10_240)
+        .fmm
+        .is_some());
+    assert!(CpuEvaluator::with_sums(SumsChoice::Direct, 1e-4, 10_240)
+        .fmm
+        .is_none());
 }
 
 /// The swimmer's surface sums at a network around it (the far rule's points through the

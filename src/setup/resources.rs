@@ -75,8 +75,7 @@ impl Sizes {
         };
         let n3 = 3.0 * (p as f64).powi(3);
         let k = 0.26 * n3;
-        8.0 * 8.0 * (316.0 * k * k + n3 * k)
-            + 300.0 * (self.network_nodes + self.swimmer_nodes)
+        8.0 * 8.0 * (316.0 * k * k + n3 * k) + 300.0 * (self.network_nodes + self.swimmer_nodes)
     }
 
     /// Bytes the run will hold at its peak.
