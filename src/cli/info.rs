@@ -63,6 +63,11 @@ fn config_report(cfg: &LoadedConfig) -> serde_json::Value {
         "device_network_bytes_on_hardware_f64_gpu": network_bytes,
         "memory_estimate_bytes": sizes.bytes(),
         "memory_available_bytes": available_bytes(),
+        "config_sums": cfg.config.run.sums.name(),
+        "network_sums_on_cpu": match sizes.fmm_order {
+            Some(p) => format!("fmm (order {p})"),
+            None => "direct".to_string(),
+        },
     })
 }
 
@@ -126,6 +131,11 @@ pub fn run(a: Args) -> swimnet::Result<()> {
         } else {
             format!("{:.2} GiB", gib(&r["memory_available_bytes"]))
         };
+        outln!(
+            "  network sums on the CPU: {} (run.sums = \"{}\"; a GPU sums directly)",
+            r["network_sums_on_cpu"].as_str().unwrap_or(""),
+            r["config_sums"].as_str().unwrap_or("")
+        );
         outln!(
             "  memory: about {:.2} GiB at its peak (estimated before allocating; dense anchor factors counted where the CPU rule takes them); available: {available}",
             gib(&r["memory_estimate_bytes"])
