@@ -126,7 +126,7 @@ const NEIGHBOURS: [[i64; 3]; 27] = {
 };
 
 /// Operators kept at most (a run meets a few box sides; at order 6 one level's take 70 MB).
-const KEEP_OPS: usize = 8;
+const KEEP_OPS: usize = 16;
 
 impl Fmm {
     pub fn new(params: FmmParams) -> Fmm {
@@ -169,8 +169,14 @@ impl Fmm {
             eps2.to_bits(),
             exponent,
         );
-        if let Some(o) = self.ops.lock().expect("ops").iter().find(|o| o.key == key) {
-            return o.clone();
+        {
+            // least recently used last out: a hit moves to the back
+            let mut kept = self.ops.lock().expect("ops");
+            if let Some(i) = kept.iter().position(|o| o.key == key) {
+                let o = kept.remove(i);
+                kept.push(o.clone());
+                return o;
+            }
         }
         let o = Arc::new(LevelOps::build(
             &self.cheb,

@@ -1,9 +1,9 @@
 //! The octree of one evaluation: a cube over the sources and targets, cut uniformly to a
 //! depth where a non-empty leaf holds about `leaf` sources; points sorted by their leaf's
 //! Morton key (ties by index, so the order is deterministic); per level the sorted keys of
-//! the boxes that hold sources and of those that hold targets. The leaf side is a power of
-//! 2^{1/4} μm, so that evaluations of a moving cloud meet the same box sizes again and reuse
-//! their translation operators.
+//! the boxes that hold sources and of those that hold targets. Box sides are powers of two
+//! (in μm), so that every sum of a run, whatever its points' extent, meets the same few box
+//! sizes again and reuses their translation operators.
 
 use std::ops::Range;
 
@@ -18,7 +18,7 @@ pub(crate) struct Octree {
     pub lo: DVec3,
     /// The depth of the leaves (the root is level 0).
     pub depth: usize,
-    /// The leaf side as 2^{j/4} μm: this j.
+    /// The leaf side as 2^{j/4} μm: this j (a multiple of 4).
     pub leaf_exponent: i32,
     /// Sources in leaf order (indices into the caller's arrays), and the leaves that hold
     /// them: (key, range in that order).
@@ -53,10 +53,12 @@ impl Octree {
         }
         let most = sources.len().max(targets.len()) as f64;
         let top = ((most.ln() / 8f64.ln()).ceil() as usize + 1).clamp(2, MAX_DEPTH);
-        let mut exponent = (4.0 * (extent / (1u64 << top) as f64).log2()).ceil() as i32;
+        // box sides are powers of two (exponents multiples of 4), whatever the sum: every
+        // sum of a run meets the same few sides, and their operators are made once
+        let mut exponent = 4 * (extent / (1u64 << top) as f64).log2().ceil() as i32;
         // the cube reaches just past hi: no point sits on its upper face
         while side_of(exponent) * ((1u64 << top) as f64) <= extent {
-            exponent += 1;
+            exponent += 4;
         }
         let skeys = leaf_keys(sources, lo, side_of(exponent), top);
         let tkeys = leaf_keys(targets, lo, side_of(exponent), top);

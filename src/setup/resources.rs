@@ -66,7 +66,7 @@ impl Sizes {
         }
     }
 
-    /// The FMM's memory: the operators it keeps (at most 8 levels, each 316 k × k
+    /// The FMM's memory: the operators it keeps (at most 16 levels, each 316 k × k
     /// translations and a 3p³ × k basis, k ≈ 0.26 · 3p³ as measured at orders 4–7) and, per
     /// sum, its sorted copies and expansions (≈ 300 bytes a point).
     fn fmm_bytes(&self) -> f64 {
@@ -75,7 +75,7 @@ impl Sizes {
         };
         let n3 = 3.0 * (p as f64).powi(3);
         let k = 0.26 * n3;
-        8.0 * 8.0 * (316.0 * k * k + n3 * k) + 300.0 * (self.network_nodes + self.swimmer_nodes)
+        16.0 * 8.0 * (316.0 * k * k + n3 * k) + 300.0 * (self.network_nodes + self.swimmer_nodes)
     }
 
     /// Bytes the run will hold at its peak.
