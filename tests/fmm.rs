@@ -4,6 +4,8 @@
 //! error must stay below each and fall with it); the evaluator's sums and surface sums
 //! through it; determinism; bad settings refused with their names.
 
+mod common;
+
 use glam::DVec3;
 use swimnet::backend::cpu::CpuEvaluator;
 use swimnet::backend::{Evaluator, SumsChoice};
@@ -333,5 +335,93 @@ anchor_solver = "{solver}"
         );
         assert!(s.fmm.unwrap().calls > 0, "the tree was used");
         assert!(node <= 1e-3 && du <= 1e-3 && dob <= 1e-3 && dof <= 1e-3);
+    }
+}
+
+/// A short coupled run of lattice_1e4's network (10 × 32 × 32, 10 240 nodes) with a coarse
+/// swimmer, to t = 0.04 s, through `swimnet run`: with `run.sums = "fmm"` (the default
+/// tolerance) every time-series column differs from the direct run by at most three times
+/// the direct run's own error (its difference from the same run at rtol 10⁻⁷) — the run's
+/// outputs unchanged at the run's own tolerance (measured at full resolution:
+/// docs/results.md, "The fast multipole method"). The summary says which way the sums went.
+#[test]
+fn a_short_coupled_run_through_the_fmm_is_within_the_runs_own_error() {
+    let d = common::tempdir();
+    let run = |name: &str, sums: &str, ode: &str| {
+        let cfg = d.path().join(format!("{name}.toml"));
+        std::fs::write(
+            &cfg,
+            format!(
+                "[mesh]\nbody_vertices = 30\nflagellum_around = 4\nflagellum_along = 16\n\
+                 [network]\nnodes = [10, 32, 32]\nstiffness = 25.0\n\
+                 [run]\nt_end = 0.04\noutput_interval = 0.002\nvtk_interval = 0.0\n\
+                 checkpoint_interval = 0.0\nbackend = \"cpu\"\nsums = \"{sums}\"\n\
+                 [run.ode]\n{ode}"
+            ),
+        )
+        .unwrap();
+        let out = d.path().join(name);
+        common::ok(&common::swimnet(&[
+            "run",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ]));
+        let text = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+        let mut lines = text.lines();
+        let head: Vec<String> = lines
+            .next()
+            .unwrap()
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+            .collect();
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        (head, rows, summary)
+    };
+    let (head, direct, _) = run("direct", "direct", "");
+    let (_, tight, _) = run("tight", "direct", "rtol = 1e-7\natol = 1e-9\n");
+    let (_, fmm, summary) = run("fmm", "fmm", "");
+    let through = summary["point_sums"]["fmm"]["calls"].as_u64().unwrap();
+    assert!(
+        through > 0,
+        "the FMM's tree was used: {}",
+        summary["point_sums"]
+    );
+    assert_eq!(direct.len(), fmm.len());
+    let skip = [
+        "t_s",
+        "coupling_iterations",
+        "location",
+        "body_in",
+        "flagellum_in",
+        "exited",
+    ];
+    for (j, name) in head.iter().enumerate() {
+        if skip.contains(&name.as_str()) {
+            continue;
+        }
+        let scale = direct.iter().map(|r| r[j].abs()).fold(0.0, f64::max);
+        // the tight run's rows at the same times (its rows are the same output times)
+        let own = direct
+            .iter()
+            .zip(&tight)
+            .map(|(a, b)| (a[j] - b[j]).abs())
+            .fold(0.0, f64::max);
+        let off = direct
+            .iter()
+            .zip(&fmm)
+            .map(|(a, b)| (a[j] - b[j]).abs())
+            .fold(0.0, f64::max);
+        eprintln!("{name:18} own error {own:.2e}, FMM − direct {off:.2e} (scale {scale:.2e})");
+        assert!(
+            off <= 3.0 * own + 1e-9 * scale.max(1e-300),
+            "{name}: FMM − direct {off:.2e} against the run's own error {own:.2e}"
+        );
     }
 }

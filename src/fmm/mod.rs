@@ -74,7 +74,7 @@ impl FmmParams {
 }
 
 /// What the last evaluations did (for `swimnet bench`).
-#[derive(Clone, Debug, Default, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct FmmStats {
     /// Evaluations through the tree, and those too small for one (summed directly).
     pub calls: u64,
