@@ -269,6 +269,6 @@ mod tests {
         let mut sorted = keys.clone();
         sorted.sort();
         assert_eq!(keys, sorted);
-        assert_eq!(keys.len(), 35);
+        assert_eq!(keys.len(), 36);
     }
 }
