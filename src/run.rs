@@ -248,6 +248,19 @@ fn drive(sim: &mut Simulation, d: &mut Driver, opts: &RunOptions) -> Result<()> 
         "coupling stopped: {} converged, {} at the estimated error, {} at the round-off floor, {} without anchors, {} at the iteration limit",
         st.converged, st.estimated, st.round_off, st.no_anchors, st.iteration_limit
     ));
+    if let Some(s) = sim.dynamics.eval.sums_stats() {
+        // this process's account (a resumed run's log has one per process)
+        let fmm = s.fmm.as_ref().map_or(String::new(), |f| {
+            format!(
+                "; the FMM's tree in {} of them (depth {}, ranks {:?}), its operators made in {:.1} s",
+                f.calls, f.depth, f.ranks, f.operator_seconds
+            )
+        });
+        d.log(&format!(
+            "point sums (run.sums): {} direct ({:.3e} pairs, {:.1} s), {} through the FMM ({:.3e} pairs, {:.1} s){fmm}",
+            s.direct_sums, s.direct_pairs, s.direct_seconds, s.fmm_sums, s.fmm_pairs, s.fmm_seconds
+        ));
+    }
     match result {
         Ok(()) => {
             write_summary(sim, d, Status::Completed, None)?;

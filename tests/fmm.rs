@@ -343,7 +343,7 @@ anchor_solver = "{solver}"
 /// tolerance) every time-series column differs from the direct run by at most three times
 /// the direct run's own error (its difference from the same run at rtol 10⁻⁷) — the run's
 /// outputs unchanged at the run's own tolerance (measured at full resolution:
-/// docs/results.md, "The fast multipole method"). The summary says which way the sums went.
+/// docs/results.md, "The fast multipole method"). run.log says which way the sums went.
 #[test]
 fn a_short_coupled_run_through_the_fmm_is_within_the_runs_own_error() {
     let d = common::tempdir();
@@ -379,20 +379,23 @@ fn a_short_coupled_run_through_the_fmm_is_within_the_runs_own_error() {
         let rows: Vec<Vec<f64>> = lines
             .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
             .collect();
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
-                .unwrap();
-        (head, rows, summary)
+        let log = std::fs::read_to_string(out.join("run.log")).unwrap();
+        (head, rows, log)
     };
     let (head, direct, _) = run("direct", "direct", "");
     let (_, tight, _) = run("tight", "direct", "rtol = 1e-7\natol = 1e-9\n");
-    let (_, fmm, summary) = run("fmm", "fmm", "");
-    let through = summary["point_sums"]["fmm"]["calls"].as_u64().unwrap();
-    assert!(
-        through > 0,
-        "the FMM's tree was used: {}",
-        summary["point_sums"]
-    );
+    let (_, fmm, log) = run("fmm", "fmm", "");
+    let line = log
+        .lines()
+        .find(|l| l.contains("point sums (run.sums)"))
+        .expect("run.log accounts for the point sums");
+    let calls: u64 = line
+        .split("the FMM's tree in ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(calls > 0, "the FMM's tree was used: {line}");
     assert_eq!(direct.len(), fmm.len());
     let skip = [
         "t_s",

@@ -75,10 +75,6 @@ pub struct Summary {
     /// wrote this summary (counted by the code; null on the CPU).
     #[serde(default)]
     pub host_device_per_rhs: Option<HostDevice>,
-    /// CPU backends: how the point sums of the process that wrote this summary went —
-    /// directly or through the FMM (`run.sums`), with their pairs and seconds (null on a GPU).
-    #[serde(default)]
-    pub point_sums: Option<crate::backend::SumsStats>,
 }
 
 /// Host↔device traffic per right-hand side: bytes written to the device, bytes read back,
@@ -177,7 +173,6 @@ impl Summary {
             rows: m.rows,
             wall_seconds,
             host_device_per_rhs,
-            point_sums: sim.dynamics.eval.sums_stats(),
         }
     }
 
@@ -254,7 +249,6 @@ mod tests {
                 bytes_down: 6.0e4,
                 submissions: 8.5,
             }),
-            point_sums: None,
         };
         let text = s.to_json();
         let back: Summary = serde_json::from_str(&text).unwrap();
@@ -269,6 +263,6 @@ mod tests {
         let mut sorted = keys.clone();
         sorted.sort();
         assert_eq!(keys, sorted);
-        assert_eq!(keys.len(), 36);
+        assert_eq!(keys.len(), 35);
     }
 }
