@@ -138,11 +138,23 @@ fn one(n: usize, order: usize, trunc: f64, cloud: &str) -> (f64, f64, f64, f64) 
     });
     let mut out = vec![DVec3::ZERO; n];
     let t = Instant::now();
-    fmm.velocities(&pts, &pts, &f, eps2, &mut out);
+    let through = fmm.velocities(&pts, &pts, &f, eps2, &mut out);
     let first = t.elapsed().as_secs_f64();
     let t = Instant::now();
     fmm.velocities(&pts, &pts, &f, eps2, &mut out);
     let second = t.elapsed().as_secs_f64();
+    if !through {
+        // declined: what a caller does then, the direct sum (μ = 1/(8π), as below)
+        println!("N {n} {cloud}: the cost model declines a tree (the direct sum is cheaper)");
+        CpuEvaluator::default().point_velocities(
+            &pts,
+            &pts,
+            &f,
+            eps2.sqrt(),
+            1.0 / (8.0 * std::f64::consts::PI),
+            &mut out,
+        );
+    }
     let check: Vec<usize> = (0..n).step_by((n / 2000).max(1)).collect();
     let targets: Vec<DVec3> = check.iter().map(|&i| pts[i]).collect();
     let mut exact = vec![DVec3::ZERO; check.len()];

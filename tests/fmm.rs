@@ -331,7 +331,7 @@ anchor_solver = "{solver}"
         eprintln!(
             "{solver}: nodes {node:.2e}, U {du:.2e}, Ω_B {dob:.2e}, Ω_F {dof:.2e}; {} sums through the FMM, {} direct",
             s.fmm.as_ref().map_or(0, |f| f.calls),
-            s.direct_sums + s.fmm.as_ref().map_or(0, |f| f.direct_calls)
+            s.direct_sums
         );
         assert!(s.fmm.unwrap().calls > 0, "the tree was used");
         assert!(node <= 1e-3 && du <= 1e-3 && dob <= 1e-3 && dof <= 1e-3);

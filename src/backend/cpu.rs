@@ -120,10 +120,11 @@ impl Evaluator for CpuEvaluator {
         let t0 = Instant::now();
         let pairs = (targets.len() * sources.len()) as f64;
         if let Some(f) = self.fmm_for(targets.len(), sources.len()) {
-            f.velocities(targets, sources, forces, eps2, out);
-            out.par_iter_mut().for_each(|u| *u *= c);
-            self.count(true, pairs, t0);
-            return;
+            if f.velocities(targets, sources, forces, eps2, out) {
+                out.par_iter_mut().for_each(|u| *u *= c);
+                self.count(true, pairs, t0);
+                return;
+            }
         }
         let soa = PointSoa::new(sources, forces);
         let all = 0..soa.len();
@@ -169,15 +170,12 @@ impl Evaluator for CpuEvaluator {
         // Through the FMM: the far rule of every element, less that of the near ones.
         let mut all_far = Vec::new();
         if let Some(f) = self.fmm_for(targets.len(), soa.len()) {
-            all_far = vec![DVec3::ZERO; targets.len()];
-            f.velocities(
-                targets,
-                surface.far_points.as_flattened(),
-                far.as_flattened(),
-                eps2,
-                &mut all_far,
-            );
-            self.count(true, pairs, t0);
+            let mut v = vec![DVec3::ZERO; targets.len()];
+            let points = surface.far_points.as_flattened();
+            if f.velocities(targets, points, far.as_flattened(), eps2, &mut v) {
+                all_far = v;
+                self.count(true, pairs, t0);
+            }
         }
         let chunk = self.params.chunk;
         out.par_chunks_mut(chunk)

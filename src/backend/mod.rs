@@ -52,8 +52,8 @@ pub enum SumsChoice {
 
 /// What a CPU evaluator's point sums did so far: how many went which way, their
 /// target–source pairs and seconds (the surface sums' far rule through the FMM counted with
-/// the FMM), and the FMM's own account.
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+/// the FMM; a sum the FMM declined counted as direct), and the FMM's own account.
+#[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct SumsStats {
     pub direct_sums: u64,
     pub direct_pairs: f64,

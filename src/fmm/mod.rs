@@ -74,11 +74,12 @@ impl FmmParams {
 }
 
 /// What the last evaluations did (for `swimnet bench`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct FmmStats {
-    /// Evaluations through the tree, and those too small for one (summed directly).
+    /// Evaluations through the tree, and those declined (no tree pays: the caller summed
+    /// them directly).
     pub calls: u64,
-    pub direct_calls: u64,
+    pub declined: u64,
     /// Of the last evaluation through the tree: depth, leaves with sources, the rank kept
     /// per level (2..=depth), target–source pairs summed exactly, box pairs translated.
     pub depth: usize,
@@ -129,7 +130,12 @@ const NEIGHBOURS: [[i64; 3]; 27] = {
 const KEEP_OPS: usize = 16;
 
 impl Fmm {
+    /// The method with `params` (panics on parameters [`FmmParams::check`] refuses: the
+    /// config's `run.fmm_tolerance` is validated before, and `for_tolerance` gives valid ones).
     pub fn new(params: FmmParams) -> Fmm {
+        if let Err(why) = params.check() {
+            panic!("FMM parameters: {why}");
+        }
         Fmm {
             params,
             cheb: Cheb::new(params.order),
@@ -146,7 +152,7 @@ impl Fmm {
     /// 1.1 ns per directly summed pair, 1.5 in the near field's short runs, 0.06 ns per
     /// multiply–add of the translations' matrix products), with the rank of the operators
     /// kept so far (half the full rank before any).
-    fn cost(&self, _eps2: f64) -> CostModel {
+    fn cost(&self) -> CostModel {
         let n3 = 3 * self.params.order.pow(3);
         let k = self
             .ops
@@ -192,7 +198,9 @@ impl Fmm {
         o
     }
 
-    /// out_i = Σ_j 8πμ S_ε(x_i − y_j) f_j (the factor 1/(8πμ) left out), `eps2` = ε².
+    /// out_i = Σ_j 8πμ S_ε(x_i − y_j) f_j (the factor 1/(8πμ) left out), `eps2` = ε², through
+    /// the tree: true. False where the cost model says no tree pays (or all points sit in one
+    /// place): `out` is then untouched and the caller sums directly.
     pub fn velocities(
         &self,
         targets: &[DVec3],
@@ -200,36 +208,28 @@ impl Fmm {
         forces: &[DVec3],
         eps2: f64,
         out: &mut [DVec3],
-    ) {
+    ) -> bool {
         assert_eq!(sources.len(), forces.len(), "one force per source");
         assert_eq!(targets.len(), out.len(), "one output per target");
         let t0 = Instant::now();
-        let tree = Octree::build(targets, sources, &self.cost(eps2));
+        let tree = Octree::build(targets, sources, &self.cost());
         self.stats.lock().expect("stats").tree_seconds += t0.elapsed().as_secs_f64();
         let Some(tree) = tree else {
-            let soa = PointSoa::new(sources, forces);
-            out.par_iter_mut()
-                .zip(targets.par_iter())
-                .for_each(|(u, &x)| *u = soa.velocity(x, 0..soa.len(), eps2));
             let mut s = self.stats.lock().expect("stats");
-            s.direct_calls += 1;
+            s.declined += 1;
             s.seconds += t0.elapsed().as_secs_f64();
-            return;
+            return false;
         };
-        let (near, far) = self.through_tree(&tree, targets, sources, forces, eps2, out);
+        let (near, far, ranks) = self.through_tree(&tree, targets, sources, forces, eps2, out);
         let mut s = self.stats.lock().expect("stats");
         s.calls += 1;
         s.depth = tree.depth;
         s.leaves = tree.src_leaves.len();
         s.near_pairs = near;
         s.far_box_pairs = far;
-        s.ranks = (2..=tree.depth)
-            .map(|l| {
-                self.ops_for(tree.leaf_exponent + 4 * (tree.depth - l) as i32, eps2)
-                    .rank
-            })
-            .collect();
+        s.ranks = ranks;
         s.seconds += t0.elapsed().as_secs_f64();
+        true
     }
 
     fn through_tree(
@@ -240,7 +240,7 @@ impl Fmm {
         forces: &[DVec3],
         eps2: f64,
         out: &mut [DVec3],
-    ) -> (u64, u64) {
+    ) -> (u64, u64, Vec<usize>) {
         let cheb = &self.cheb;
         let p = cheb.p;
         let n3 = 3 * p * p * p;
@@ -391,10 +391,8 @@ impl Fmm {
                         n += cols.len() as u64;
                         let q = cols.len();
                         for (c, &(_, si)) in cols.iter().enumerate() {
-                            x.col_mut(c).as_mut().copy_from(
-                                MatRef::from_column_major_slice(&wtl[si * k..(si + 1) * k], k, 1)
-                                    .col(0),
-                            );
+                            x.col_as_slice_mut(c)
+                                .copy_from_slice(&wtl[si * k..(si + 1) * k]);
                         }
                         let cm = MatRef::from_column_major_slice(&o.c[oi], k, k);
                         matmul(
@@ -406,8 +404,9 @@ impl Fmm {
                             Par::Seq,
                         );
                         for (c, &(j, _)) in cols.iter().enumerate() {
-                            for r in 0..k {
-                                lt[(r, j)] += y[(r, c)];
+                            let add = y.col_as_slice(c);
+                            for (l, a) in lt.col_as_slice_mut(j).iter_mut().zip(add) {
+                                *l += a;
                             }
                         }
                     }
@@ -502,6 +501,7 @@ impl Fmm {
             out[t] = *s;
         }
         lap(|s| &mut s.leaf_seconds);
-        (near_pairs, far_pairs)
+        let ranks = ops.iter().flatten().map(|o| o.rank).collect();
+        (near_pairs, far_pairs, ranks)
     }
 }

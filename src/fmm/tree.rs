@@ -62,8 +62,7 @@ impl Octree {
         }
         let skeys = leaf_keys(sources, lo, side_of(exponent), top);
         let tkeys = leaf_keys(targets, lo, side_of(exponent), top);
-        let (src_order, _) = sort_into_leaves(&skeys, 0);
-        let (tgt_order, _) = sort_into_leaves(&tkeys, 0);
+        let (src_order, tgt_order) = (sorted_order(&skeys), sorted_order(&tkeys));
         let ss: Vec<u64> = src_order.iter().map(|&i| skeys[i]).collect();
         let ts: Vec<u64> = tgt_order.iter().map(|&i| tkeys[i]).collect();
         // the estimate of each depth: per level the boxes with targets and with sources,
@@ -96,8 +95,7 @@ impl Octree {
             return None;
         }
         let shift = 3 * (top - depth) as u32;
-        let (_, src_leaves) = sort_into_leaves(&ss, shift);
-        let (_, tgt_leaves) = sort_into_leaves(&ts, shift);
+        let (src_leaves, tgt_leaves) = (leaves(&ss, shift), leaves(&ts, shift));
         let levels = |leaves: &[(u64, Range<usize>)]| {
             let mut out = vec![Vec::new(); depth + 1];
             out[depth] = leaves.iter().map(|l| l.0).collect::<Vec<u64>>();
@@ -146,21 +144,23 @@ fn leaf_keys(points: &[DVec3], lo: DVec3, side: f64, depth: usize) -> Vec<u64> {
         .collect()
 }
 
-/// The order that sorts `keys` (ties by index) and the runs of equal `key >> shift` in it
-/// (for keys already sorted the order is the identity and only the runs are of use).
-fn sort_into_leaves(keys: &[u64], shift: u32) -> (Vec<usize>, Vec<(u64, Range<usize>)>) {
+/// The order that sorts `keys` (ties by index: deterministic).
+fn sorted_order(keys: &[u64]) -> Vec<usize> {
     let mut order: Vec<usize> = (0..keys.len()).collect();
     order.sort_unstable_by_key(|&i| (keys[i], i));
-    let key = |i: usize| keys[order[i]] >> shift;
-    let mut leaves = Vec::new();
+    order
+}
+
+/// The leaves of sorted `keys` at `shift`: (key >> shift, its range in `keys`).
+fn leaves(keys: &[u64], shift: u32) -> Vec<(u64, Range<usize>)> {
     let mut start = 0;
-    for i in 1..=order.len() {
-        if i == order.len() || key(i) != key(start) {
-            leaves.push((key(start), start..i));
-            start = i;
-        }
-    }
-    (order, leaves)
+    runs(keys, shift)
+        .into_iter()
+        .map(|(k, n)| {
+            start += n;
+            (k, start - n..start)
+        })
+        .collect()
 }
 
 /// The runs of equal `key >> shift` in sorted `keys`: (key, count).
