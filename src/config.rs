@@ -671,8 +671,11 @@ impl Config {
             r.coupling.max_iterations,
             1,
         )?;
-        let at = r.coupling.anchor_tolerance;
-        if !(at > 0.0 && at < 1.0) {
+        if let Some(at) = r
+            .coupling
+            .anchor_tolerance
+            .filter(|at| !(*at > 0.0 && *at < 1.0))
+        {
             return Err(Error::Config {
                 file: f.into(),
                 message: format!(

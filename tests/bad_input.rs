@@ -236,6 +236,10 @@ fn bad_sums_settings_are_named() {
             "sums = \"fmm\"\nbackend = \"gpu\"\n",
             vec!["run.sums = \"fmm\"", "run.backend = \"gpu\""],
         ),
+        (
+            "coupling.anchor_tolerance = 1.5\n",
+            vec!["run.coupling.anchor_tolerance = 1.5", "(0, 1)"],
+        ),
     ]
     .into_iter()
     .enumerate()

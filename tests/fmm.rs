@@ -340,14 +340,16 @@ anchor_solver = "{solver}"
 
 /// A short coupled run of lattice_1e4's network (10 × 32 × 32, 10 240 nodes) with a coarse
 /// swimmer, to t = 0.04 s, through `swimnet run`: with `run.sums = "fmm"` (the default
-/// tolerance) every time-series column differs from the direct run by at most three times
+/// tolerance) and the anchors by conjugate gradients (whose residual then follows the FMM's
+/// tolerance, 10⁻⁶; the direct runs' anchors are dense, exact)
+/// every time-series column differs from the direct run by at most three times
 /// the direct run's own error (its difference from the same run at rtol 10⁻⁷) — the run's
 /// outputs unchanged at the run's own tolerance (measured at full resolution:
 /// docs/results.md, "The fast multipole method"). run.log says which way the sums went.
 #[test]
 fn a_short_coupled_run_through_the_fmm_is_within_the_runs_own_error() {
     let d = common::tempdir();
-    let run = |name: &str, sums: &str, ode: &str| {
+    let run = |name: &str, sums: &str, anchors: &str, ode: &str| {
         let cfg = d.path().join(format!("{name}.toml"));
         std::fs::write(
             &cfg,
@@ -356,7 +358,7 @@ fn a_short_coupled_run_through_the_fmm_is_within_the_runs_own_error() {
                  [network]\nnodes = [10, 32, 32]\nstiffness = 25.0\n\
                  [run]\nt_end = 0.04\noutput_interval = 0.002\nvtk_interval = 0.0\n\
                  checkpoint_interval = 0.0\nbackend = \"cpu\"\nsums = \"{sums}\"\n\
-                 [run.ode]\n{ode}"
+                 [run.coupling]\nanchor_solver = \"{anchors}\"\n[run.ode]\n{ode}"
             ),
         )
         .unwrap();
@@ -382,9 +384,13 @@ fn a_short_coupled_run_through_the_fmm_is_within_the_runs_own_error() {
         let log = std::fs::read_to_string(out.join("run.log")).unwrap();
         (head, rows, log)
     };
-    let (head, direct, _) = run("direct", "direct", "");
-    let (_, tight, _) = run("tight", "direct", "rtol = 1e-7\natol = 1e-9\n");
-    let (_, fmm, log) = run("fmm", "fmm", "");
+    let (head, direct, _) = run("direct", "direct", "dense", "");
+    let (_, tight, _) = run("tight", "direct", "dense", "rtol = 1e-7\natol = 1e-9\n");
+    let (_, fmm, log) = run("fmm", "fmm", "iterative", "");
+    assert!(
+        log.contains("relative residual ≤ 1.0e-6"),
+        "the anchors' residual follows the FMM's tolerance"
+    );
     let line = log
         .lines()
         .find(|l| l.contains("point sums (run.sums)"))

@@ -41,6 +41,8 @@ pub struct CpuEvaluator {
     /// The FMM, where sums of at least `fmm_from_pairs` pairs go through it.
     pub fmm: Option<Arc<Fmm>>,
     pub fmm_from_pairs: u64,
+    /// The FMM's relative far-field error (`run.fmm_tolerance`; unused without the FMM).
+    pub fmm_tolerance: f64,
     /// What the point sums did (direct and through the FMM).
     counts: Arc<Mutex<SumsStats>>,
 }
@@ -56,11 +58,13 @@ impl CpuEvaluator {
             SumsChoice::Fmm => CpuEvaluator {
                 fmm: fmm(),
                 fmm_from_pairs: 0,
+                fmm_tolerance: tolerance,
                 ..Default::default()
             },
             SumsChoice::Auto => CpuEvaluator {
                 fmm: fmm(),
                 fmm_from_pairs: AUTO_FMM_PAIRS,
+                fmm_tolerance: tolerance,
                 ..Default::default()
             },
         }
@@ -136,6 +140,10 @@ impl Evaluator for CpuEvaluator {
                 }
             });
         self.count(false, pairs, t0);
+    }
+
+    fn sums_tolerance(&self) -> Option<f64> {
+        self.fmm.as_ref().map(|_| self.fmm_tolerance)
     }
 
     fn sums_stats(&self) -> Option<SumsStats> {

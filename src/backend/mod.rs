@@ -238,6 +238,12 @@ pub trait Evaluator: Send + Sync {
         "f64"
     }
 
+    /// The relative error of the point sums where they may be approximate (the FMM's
+    /// `run.fmm_tolerance`); None where every sum is exact to round-off.
+    fn sums_tolerance(&self) -> Option<f64> {
+        None
+    }
+
     /// What the point sums did so far (None: not counted, a GPU evaluator).
     fn sums_stats(&self) -> Option<SumsStats> {
         None

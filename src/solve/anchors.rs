@@ -8,7 +8,9 @@
 //!   is built, (3N_A)² kept), each solve O((3N_A)²) on the calling thread;
 //! - **iterative**: conjugate gradients, A_AA applied by the evaluator's point sums in the
 //!   frame at hand (the Stokeslet is rotation invariant), warm-started from the previous f_A,
-//!   stopped when |A f − b| ≤ `anchor_tolerance`·|b|; memory O(N_A). Every inner product is
+//!   stopped when |A f − b| ≤ `anchor_tolerance`·|b| (unset: 10⁻¹² with exact sums, 1 % of
+//!   the FMM's tolerance with it, [`crate::solve::CoupledParams::anchor_tolerance_for`]);
+//!   memory O(N_A). Every inner product is
 //!   summed in one order, so the numbers do not depend on the thread count.
 //!
 //! `auto` keeps the dense factors while they take at most [`DENSE_AUTO_LIMIT_BYTES`].
@@ -366,6 +368,21 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("anchor_max_iterations"), "{e}");
+    }
+
+    #[test]
+    fn the_residual_follows_the_sums_accuracy_unless_set() {
+        use crate::solve::CoupledParams;
+        let mut p = CoupledParams::default();
+        let near = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b;
+        assert_eq!(p.anchor_tolerance_for(None), 1e-12);
+        assert!(near(p.anchor_tolerance_for(Some(1e-4)), 1e-6));
+        assert!(near(p.anchor_tolerance_for(Some(1e-3)), 1e-5));
+        // never tighter than with exact sums
+        assert_eq!(p.anchor_tolerance_for(Some(1e-12)), 1e-12);
+        p.anchor_tolerance = Some(1e-9);
+        assert_eq!(p.anchor_tolerance_for(None), 1e-9);
+        assert_eq!(p.anchor_tolerance_for(Some(1e-4)), 1e-9);
     }
 
     #[test]

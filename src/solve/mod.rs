@@ -47,14 +47,40 @@ pub struct CoupledParams {
     /// How the anchor block is solved: "auto" (dense LU while its factors take at most
     /// 1.5 GB, else iterative), "dense" or "iterative" (conjugate gradients, memory O(N_A)).
     pub anchor_solver: AnchorSolverChoice,
-    /// The iterative anchor solve stops at this residual relative to its right-hand side.
-    pub anchor_tolerance: f64,
+    /// The iterative anchor solve stops at this residual relative to its right-hand side;
+    /// unset, it follows the point sums' accuracy ([`CoupledParams::anchor_tolerance_for`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub anchor_tolerance: Option<f64>,
     /// Most iterations of one iterative anchor solve.
     pub anchor_max_iterations: usize,
     /// Where the Gauss–Seidel sweeps run: "auto" (on the device where the backend is a
     /// hardware GPU in f64 and the anchor block is dense, else on the host), "host" or
     /// "device" (an f64 GPU and the dense anchor solve required).
     pub sweeps: DeviceChoice,
+}
+
+/// The iterative anchor solve's relative residual where the point sums are exact to
+/// round-off (and `run.coupling.anchor_tolerance` is not set).
+pub const EXACT_SUMS_ANCHOR_TOLERANCE: f64 = 1e-12;
+
+/// Where the point sums are approximate (the FMM, relative error `run.fmm_tolerance`), the
+/// anchor solve stops at this fraction of their error: 100 times below what every product it
+/// iterates with, and the velocities b it balances, are accurate to, so the solve adds
+/// nothing to the sums' error (measured on lattice_1e5: 4.1 iterations per solve at 10⁻⁶
+/// against 17.1 at 10⁻¹², docs/results.md "The fast multipole method").
+pub const ANCHOR_TOLERANCE_PER_SUMS_ERROR: f64 = 1e-2;
+
+impl CoupledParams {
+    /// The iterative anchor solve's relative residual with point sums of relative error
+    /// `sums_tolerance` (None: exact): `anchor_tolerance` where it is set, else
+    /// [`EXACT_SUMS_ANCHOR_TOLERANCE`] or [`ANCHOR_TOLERANCE_PER_SUMS_ERROR`] times the sums'.
+    pub fn anchor_tolerance_for(&self, sums_tolerance: Option<f64>) -> f64 {
+        self.anchor_tolerance.unwrap_or_else(|| {
+            sums_tolerance.map_or(EXACT_SUMS_ANCHOR_TOLERANCE, |t| {
+                (ANCHOR_TOLERANCE_PER_SUMS_ERROR * t).max(EXACT_SUMS_ANCHOR_TOLERANCE)
+            })
+        })
+    }
 }
 
 /// Where a part of the right-hand side runs: `run.coupling.sweeps` and
@@ -87,7 +113,7 @@ impl Default for CoupledParams {
             max_iterations: 60,
             basis_tolerance: 1e-8,
             anchor_solver: AnchorSolverChoice::Auto,
-            anchor_tolerance: 1e-12,
+            anchor_tolerance: None,
             anchor_max_iterations: 1000,
             sweeps: DeviceChoice::Auto,
         }

@@ -86,7 +86,7 @@ impl CoupledSystem {
                 anchor_positions,
                 node_epsilon,
                 model.viscosity,
-                params.anchor_tolerance,
+                params.anchor_tolerance_for(eval.sums_tolerance()),
                 params.anchor_max_iterations,
                 hardware_f64 && !sweeps_wanted,
             )
