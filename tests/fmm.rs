@@ -128,6 +128,10 @@ fn separate_targets_and_sources_match_the_direct_sum() {
         .map(|_| DVec3::new(r.uniform(), -1.0, 0.5))
         .collect();
     check("network at the swimmer", &swimmer, &net, &fnet);
+    // the coupled solve's layout: every node, then the swimmer's nodes, at the nodes' forces
+    // (the sources are the first targets: their near pairs are made once, both ways)
+    let fused: Vec<DVec3> = net.iter().chain(&swimmer).copied().collect();
+    check("network at itself and the swimmer", &fused, &net, &fnet);
     let exact = direct(&net, &swimmer, &fs);
     let got = through_fmm(1e-4, &net, &swimmer, &fs);
     let err = error(&got, &exact);
