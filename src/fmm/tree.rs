@@ -39,8 +39,9 @@ pub(crate) fn side_of(exponent: i32) -> f64 {
 
 impl Octree {
     /// The tree of `targets` and `sources` whose estimated cost (`cost`) is the least over
-    /// the depths 2 … D (D about log₈ of the points, plus one), or None where summing
-    /// directly is estimated cheaper (or all points sit in one place).
+    /// the depths 2 … D (D about log₈ of the points, plus one) that have a far field, or
+    /// None where summing directly is estimated cheaper, where no depth has a far field
+    /// (every target box touches every source box), or where all points sit in one place.
     pub fn build(targets: &[DVec3], sources: &[DVec3], cost: &CostModel) -> Option<Octree> {
         let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
         for p in targets.iter().chain(sources) {
@@ -75,6 +76,10 @@ impl Octree {
             let (sr, tr) = (runs(&ss, shift), runs(&ts, shift));
             far += cost.m2l * tr.len() as f64 * (sr.len().min(189)) as f64
                 + cost.per_box * (tr.len() + sr.len()) as f64;
+            if all_adjacent(&tr, &sr) {
+                // no far field at this depth: the direct sum in disguise, with overhead
+                continue;
+            }
             let mut shared = 0.0;
             let mut j = 0;
             for &(k, nt) in &tr {
@@ -90,7 +95,7 @@ impl Octree {
                 best = Some((total, d));
             }
         }
-        let (estimate, depth) = best.expect("depth 2 at least");
+        let (estimate, depth) = best?;
         if estimate >= direct {
             return None;
         }
@@ -161,6 +166,23 @@ fn leaves(keys: &[u64], shift: u32) -> Vec<(u64, Range<usize>)> {
             (k, start - n..start)
         })
         .collect()
+}
+
+/// Whether every box of `a` touches (or is) every box of `b` (keys of one level): then no
+/// pair of them is far enough apart for a translation at this level or below.
+fn all_adjacent(a: &[(u64, usize)], b: &[(u64, usize)]) -> bool {
+    let range = |v: &[(u64, usize)]| {
+        v.iter()
+            .fold(([u64::MAX; 3], [0u64; 3]), |(lo, hi), &(k, _)| {
+                let c = decode(k);
+                (
+                    [lo[0].min(c[0]), lo[1].min(c[1]), lo[2].min(c[2])],
+                    [hi[0].max(c[0]), hi[1].max(c[1]), hi[2].max(c[2])],
+                )
+            })
+    };
+    let ((alo, ahi), (blo, bhi)) = (range(a), range(b));
+    (0..3).all(|i| ahi[i] <= blo[i] + 1 && bhi[i] <= alo[i] + 1)
 }
 
 /// The runs of equal `key >> shift` in sorted `keys`: (key, count).
@@ -240,6 +262,50 @@ mod tests {
             let parent = encode([c[0] >> 1, c[1] >> 1, c[2] >> 1]);
             assert_eq!(encode(c) >> 3, parent);
         }
+    }
+
+    /// A depth at which every target box touches every source box has no far field (its
+    /// "tree" is the direct sum with overhead): never chosen, and None where no other is.
+    #[test]
+    fn a_depth_without_far_field_is_not_chosen() {
+        // sources over [0, 0.6]³ (the cube is 1 wide: at depth 2, boxes 0.25 wide, they
+        // fill boxes 0–2 of each axis), targets a small cluster in box 1: at depth 2 all
+        // touch, at depth 3 they do not (a swimmer inside a tube of anchors)
+        let sources: Vec<DVec3> = (0..512)
+            .map(|i| {
+                DVec3::new((i % 8) as f64, ((i / 8) % 8) as f64, (i / 64) as f64) * (0.6 / 7.0)
+            })
+            .collect();
+        let cluster = |c: DVec3, n: usize| -> Vec<DVec3> {
+            (0..n)
+                .map(|i| {
+                    c + DVec3::new((i % 4) as f64, ((i / 4) % 4) as f64, (i / 16) as f64) * 0.003
+                })
+                .collect()
+        };
+        let targets = cluster(DVec3::splat(0.3), 64);
+        let near_free = CostModel {
+            pair: 1.0,
+            near_pair: 0.0,
+            m2l: 1e-9,
+            per_box: 1e-9,
+        };
+        let t = Octree::build(&targets, &sources, &near_free).expect("a tree");
+        assert_eq!(t.depth, 3, "the cheapest depth with a far field");
+        let keys = |l: &[(u64, Range<usize>)]| runs(&l.iter().map(|l| l.0).collect::<Vec<_>>(), 0);
+        assert!(!all_adjacent(&keys(&t.tgt_leaves), &keys(&t.src_leaves)));
+        // few points: only depth 2 is tried, and it has no far field
+        let corners: Vec<DVec3> = (0..8)
+            .map(|i| DVec3::new((i & 1) as f64, ((i >> 1) & 1) as f64, (i >> 2) as f64) * 0.6)
+            .collect();
+        assert!(Octree::build(&targets[..1], &corners, &near_free).is_none());
+        // two clusters in boxes 0 and 2: a far field at depth 2, which is kept
+        let (a, b) = (
+            cluster(DVec3::splat(0.01), 64),
+            cluster(DVec3::splat(0.6), 64),
+        );
+        let t = Octree::build(&a, &b, &near_free).expect("a tree");
+        assert_eq!(t.depth, 2);
     }
 
     #[test]
