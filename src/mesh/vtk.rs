@@ -82,73 +82,90 @@ impl Grid<'_> {
     }
 
     /// The grid as a VTK XML unstructured grid (.vtu, ASCII), the format ParaView's .pvd
-    /// collections refer to.
-    pub(crate) fn to_string_vtu(&self) -> String {
-        let mut s = String::from(
-            "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n",
-        );
-        let _ = writeln!(
-            s,
+    /// collections refer to, written into `w` as it is made (a network of 10⁶ nodes makes a
+    /// file of ≈ 1 GB: never held in memory whole).
+    pub(crate) fn write_vtu_into(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        w.write_all(
+            b"<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">\n<UnstructuredGrid>\n",
+        )?;
+        writeln!(
+            w,
             "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
             self.points.len(),
             self.cells.len()
-        );
-        let xml_fields = |s: &mut String, tag: &str, fields: &[Field]| {
-            let _ = writeln!(s, "<{tag}>");
+        )?;
+        let xml_fields = |w: &mut dyn std::io::Write,
+                          tag: &str,
+                          fields: &[Field]|
+         -> std::io::Result<()> {
+            writeln!(w, "<{tag}>")?;
             for f in fields {
                 match f {
                     Field::Scalar(name, v) => {
-                        let _ = writeln!(
-                            s,
+                        writeln!(
+                            w,
                             "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">"
-                        );
+                        )?;
                         for x in v {
-                            let _ = write!(s, "{x:.9e} ");
+                            write!(w, "{x:.9e} ")?;
                         }
                     }
                     Field::Vector(name, v) => {
-                        let _ = writeln!(
-                            s,
-                            "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">"
-                        );
+                        writeln!(
+                                w,
+                                "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">"
+                            )?;
                         for x in v {
-                            let _ = write!(s, "{:.9e} {:.9e} {:.9e} ", x.x, x.y, x.z);
+                            write!(w, "{:.9e} {:.9e} {:.9e} ", x.x, x.y, x.z)?;
                         }
                     }
                 }
-                let _ = writeln!(s, "\n</DataArray>");
+                writeln!(w, "\n</DataArray>")?;
             }
-            let _ = writeln!(s, "</{tag}>");
+            writeln!(w, "</{tag}>")
         };
-        xml_fields(&mut s, "PointData", &self.point_data);
-        xml_fields(&mut s, "CellData", &self.cell_data);
-        s += "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+        xml_fields(w, "PointData", &self.point_data)?;
+        xml_fields(w, "CellData", &self.cell_data)?;
+        w.write_all(
+            b"<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+        )?;
         for p in self.points {
-            let _ = write!(s, "{:.12e} {:.12e} {:.12e} ", p.x, p.y, p.z);
+            write!(w, "{:.12e} {:.12e} {:.12e} ", p.x, p.y, p.z)?;
         }
-        s += "\n</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
+        w.write_all(b"\n</DataArray>\n</Points>\n<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n")?;
         for (_, c) in &self.cells {
             for k in c {
-                let _ = write!(s, "{k} ");
+                write!(w, "{k} ")?;
             }
         }
-        s += "\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n";
+        w.write_all(
+            b"\n</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n",
+        )?;
         let mut off = 0;
         for (_, c) in &self.cells {
             off += c.len();
-            let _ = write!(s, "{off} ");
+            write!(w, "{off} ")?;
         }
-        s += "\n</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n";
+        w.write_all(
+            b"\n</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">\n",
+        )?;
         for (t, _) in &self.cells {
-            let _ = write!(s, "{t} ");
+            write!(w, "{t} ")?;
         }
-        s += "\n</DataArray>\n</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n";
-        s
+        w.write_all(b"\n</DataArray>\n</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n")
     }
 
-    /// Write as .vtu, atomically.
+    /// [`Grid::write_vtu_into`] as a string.
+    #[cfg(test)]
+    pub(crate) fn to_string_vtu(&self) -> String {
+        let mut v = Vec::new();
+        self.write_vtu_into(&mut v).expect("writing into memory");
+        String::from_utf8(v).expect("ASCII")
+    }
+
+    /// Write as .vtu, atomically, streamed into the file.
     pub(crate) fn write_vtu(&self, path: &Path) -> Result<()> {
-        crate::files::write_atomic(path, self.to_string_vtu().as_bytes())
+        crate::files::write_atomic_with(path, |w| self.write_vtu_into(w))
     }
 
     /// Write atomically (temporary file, then rename).
@@ -185,7 +202,7 @@ pub fn swimmer_grid(mesh: &Mesh, n_body_elements: usize) -> Grid<'_> {
     g
 }
 
-/// A .vtu file as [`Grid::to_string_vtu`] writes it, read back (for `swimnet plot`): points,
+/// A .vtu file as [`Grid::write_vtu_into`] writes it, read back (for `swimnet plot`): points,
 /// cells, and the scalar and vector data by name (vectors flattened, three per entry).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub(crate) struct VtuData {
