@@ -68,14 +68,18 @@ impl Sizes {
 
     /// The FMM's memory: the operators it keeps (at most 16 levels, each 316 k × k
     /// translations and a 3p³ × k basis, k ≈ 0.26 · 3p³ as measured at orders 4–7) and, per
-    /// sum, its sorted copies and expansions (≈ 300 bytes a point).
+    /// sum, its sorted copies, keys and orders (≈ 100 bytes a point) and the leaves'
+    /// multipole and local expansions (3p³ doubles a leaf box each, and the parents' locals:
+    /// ≈ 450 bytes a point at the ≈ 30 points a leaf of a 10⁶-node lattice): 800 bytes a
+    /// point, with a margin (at 300, a lattice_1e6 run peaked 7 % above the estimate:
+    /// 5.73 GB against 5.33).
     fn fmm_bytes(&self) -> f64 {
         let Some(p) = self.fmm_order else {
             return 0.0;
         };
         let n3 = 3.0 * (p as f64).powi(3);
         let k = 0.26 * n3;
-        16.0 * 8.0 * (316.0 * k * k + n3 * k) + 300.0 * (self.network_nodes + self.swimmer_nodes)
+        16.0 * 8.0 * (316.0 * k * k + n3 * k) + 800.0 * (self.network_nodes + self.swimmer_nodes)
     }
 
     /// Bytes the run will hold at its peak.
