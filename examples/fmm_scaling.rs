@@ -143,31 +143,28 @@ fn one(n: usize, order: usize, trunc: f64, cloud: &str) -> (f64, f64, f64, f64) 
     let t = Instant::now();
     fmm.velocities(&pts, &pts, &f, eps2, &mut out);
     let second = t.elapsed().as_secs_f64();
-    if !through {
-        // declined: what a caller does then, the direct sum (μ = 1/(8π), as below)
-        println!("N {n} {cloud}: the cost model declines a tree (the direct sum is cheaper)");
+    // the direct sum at `targets` (μ = 1/(8π): the evaluator's factor 1/(8πμ) is 1, as the
+    // FMM's)
+    let direct_at = |targets: &[DVec3], out: &mut [DVec3]| {
         CpuEvaluator::default().point_velocities(
-            &pts,
+            targets,
             &pts,
             &f,
             eps2.sqrt(),
             1.0 / (8.0 * std::f64::consts::PI),
-            &mut out,
-        );
+            out,
+        )
+    };
+    if !through {
+        // declined: what a caller does then
+        println!("N {n} {cloud}: the cost model declines a tree (the direct sum is cheaper)");
+        direct_at(&pts, &mut out);
     }
     let check: Vec<usize> = (0..n).step_by((n / 2000).max(1)).collect();
     let targets: Vec<DVec3> = check.iter().map(|&i| pts[i]).collect();
     let mut exact = vec![DVec3::ZERO; check.len()];
     let t = Instant::now();
-    // μ = 1/(8π): the evaluator's factor 1/(8πμ) is 1, as the FMM's
-    CpuEvaluator::default().point_velocities(
-        &targets,
-        &pts,
-        &f,
-        eps2.sqrt(),
-        1.0 / (8.0 * std::f64::consts::PI),
-        &mut exact,
-    );
+    direct_at(&targets, &mut exact);
     let direct = t.elapsed().as_secs_f64() * n as f64 / check.len() as f64;
     let scale = exact.iter().map(|v| v.length()).fold(0.0, f64::max);
     let err = check

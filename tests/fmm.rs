@@ -129,7 +129,7 @@ fn separate_targets_and_sources_match_the_direct_sum() {
         .collect();
     check("network at the swimmer", &swimmer, &net, &fnet);
     // the coupled solve's layout: every node, then the swimmer's nodes, at the nodes' forces
-    // (the sources are the first targets: their near pairs are made once, both ways)
+    // (the sources are the first targets)
     let fused: Vec<DVec3> = net.iter().chain(&swimmer).copied().collect();
     check("network at itself and the swimmer", &fused, &net, &fnet);
     let exact = direct(&net, &swimmer, &fs);

@@ -112,9 +112,9 @@ impl Grid<'_> {
                     }
                     Field::Vector(name, v) => {
                         writeln!(
-                                w,
-                                "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">"
-                            )?;
+                            w,
+                            "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">"
+                        )?;
                         for x in v {
                             write!(w, "{:.9e} {:.9e} {:.9e} ", x.x, x.y, x.z)?;
                         }
