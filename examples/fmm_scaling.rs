@@ -1,12 +1,13 @@
 //! The fast multipole method against the direct sum: error and cost for a cloud of N nodes.
 //!
-//! `cargo run --release --example fmm_scaling -- N [order] [truncation] [cloud]`, or
+//! `cargo run --release --example fmm_scaling -- N [order] [truncation] [cloud] [near]`, or
 //! `… -- ladder OUT_DIR [order] [truncation]`: N = 10⁴, 3·10⁴, 10⁵, 3·10⁵, 10⁶ (lattice),
 //! one line each, then OUT_DIR/fmm_cost.csv and fmm_cost.png/.svg (log₁₀ seconds against
 //! log₁₀ N, direct and FMM, with the fitted exponents in the legend).
 //! cloud: `lattice` (a disturbed cubic lattice, spacing 1.24 μm, the network's), `random`
 //! (uniform in a cube of the same density), `anchors` (the four faces of a 25 × s × s
-//! lattice with 25 s² ≈ N: lattice_1e5's anchors at N = 102 400). Prints one line: N, order, truncation, leaf,
+//! lattice with 25 s² ≈ N: lattice_1e5's anchors at N = 102 400). near: the near field's
+//! kernel, `f32` (default, as runs at `run.fmm_tolerance` ≥ 10⁻⁵) or `f64`. Prints one line: N, order, truncation, leaf,
 //! the largest error relative to the largest velocity (on ≤ 2000 targets checked against
 //! the direct sum), the FMM's seconds (first call: with its operators; second call: kept),
 //! the direct sum's seconds (measured on the checked targets, scaled to all), the ratio.
@@ -32,7 +33,12 @@ fn main() {
     let order: usize = a.get(1).map_or(5, |s| s.parse().expect("order"));
     let trunc: f64 = a.get(2).map_or(1e-6, |s| s.parse().expect("truncation"));
     let cloud = a.get(3).map_or("lattice", |s| s.as_str());
-    one(n, order, trunc, cloud);
+    let single = match a.get(4).map_or("f32", |s| s.as_str()) {
+        "f32" => true,
+        "f64" => false,
+        other => panic!("near: expected f32 or f64, got {other}"),
+    };
+    one(n, order, trunc, cloud, single);
 }
 
 /// Fitted slope of log y against log x (least squares).
@@ -54,7 +60,7 @@ fn ladder(dir: &std::path::Path, order: usize, trunc: f64) {
     let ns = [10_000usize, 30_000, 100_000, 300_000, 1_000_000];
     let mut rows = Vec::new();
     for &n in &ns {
-        rows.push(one(n, order, trunc, "lattice"));
+        rows.push(one(n, order, trunc, "lattice", true));
     }
     let mut csv = String::from("n,fmm_s,direct_s,error,fmm_operators_s\n");
     for (n, r) in ns.iter().zip(&rows) {
@@ -100,7 +106,7 @@ fn ladder(dir: &std::path::Path, order: usize, trunc: f64) {
 }
 
 /// One measurement: (FMM s, direct s, error, operators s).
-fn one(n: usize, order: usize, trunc: f64, cloud: &str) -> (f64, f64, f64, f64) {
+fn one(n: usize, order: usize, trunc: f64, cloud: &str, single: bool) -> (f64, f64, f64, f64) {
     let h = 1.24;
     let mut r = SplitMix64::new(7);
     let mut u = || r.uniform() - 0.5;
@@ -135,6 +141,7 @@ fn one(n: usize, order: usize, trunc: f64, cloud: &str) -> (f64, f64, f64, f64) 
     let fmm = Fmm::new(FmmParams {
         order,
         tolerance: trunc,
+        single,
     });
     let mut out = vec![DVec3::ZERO; n];
     let t = Instant::now();
@@ -175,7 +182,8 @@ fn one(n: usize, order: usize, trunc: f64, cloud: &str) -> (f64, f64, f64, f64) 
         / scale;
     let s = fmm.stats();
     println!(
-        "N {n} order {order} trunc {trunc:.0e} {cloud}: err {err:.2e}  fmm {first:.3} s (first) {second:.3} s  direct {direct:.3} s  ratio {:.1}  depth {} leaves {} ranks {:?} near {} far {} | s: ops {:.2} tree {:.3} up {:.3} m2l {:.3} leaves {:.3}",
+        "N {n} order {order} trunc {trunc:.0e} {cloud} near {}: err {err:.2e}  fmm {first:.3} s (first) {second:.3} s  direct {direct:.3} s  ratio {:.1}  depth {} leaves {} ranks {:?} near {} far {} | s: ops {:.2} tree {:.3} up {:.3} m2l {:.3} leaves {:.3}",
+        if single { "f32" } else { "f64" },
         direct / second,
         s.depth,
         s.leaves,

@@ -108,6 +108,74 @@ fn a_disturbed_lattice_with_pressed_nodes_matches_the_direct_sum() {
     check("lattice with pressed nodes", &p, &p, &f);
 }
 
+/// The network's own kind of forces: Hookean links between the neighbours of a disturbed
+/// lattice, each link's tension on its two ends equal and opposite, so that the forces are
+/// dipoles whose far fields cancel (Σ f = 0) and the velocities are much smaller than the
+/// terms summed. The f32 near field (the default, tolerance ≥ 10⁻⁵) against the f64 one
+/// and the direct f64 sum: both within the tolerance, the f32 one no more than 10⁻⁶
+/// (of the largest velocity) worse.
+#[test]
+fn link_dipoles_through_the_f32_near_field_keep_the_tolerance() {
+    let n = 22;
+    let h = 1.24;
+    let mut r = SplitMix64::new(9);
+    let idx = |i: usize, j: usize, k: usize| (k * n + j) * n + i;
+    let mut p = vec![DVec3::ZERO; n * n * n];
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let jitter = DVec3::new(r.uniform() - 0.5, r.uniform() - 0.5, r.uniform() - 0.5);
+                p[idx(i, j, k)] = DVec3::new(i as f64, j as f64, k as f64) * h + jitter * 0.2 * h;
+            }
+        }
+    }
+    let mut f = vec![DVec3::ZERO; p.len()];
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let a = idx(i, j, k);
+                for b in [
+                    (i + 1 < n).then(|| idx(i + 1, j, k)),
+                    (j + 1 < n).then(|| idx(i, j + 1, k)),
+                    (k + 1 < n).then(|| idx(i, j, k + 1)),
+                ]
+                .into_iter()
+                .flatten()
+                {
+                    let d = p[b] - p[a];
+                    let t = 25.0 * (d.length() - h) * d.normalize();
+                    f[a] += t;
+                    f[b] -= t;
+                }
+            }
+        }
+    }
+    let exact = direct(&p, &p, &f);
+    let mut errs = Vec::new();
+    for single in [true, false] {
+        let params = FmmParams {
+            single,
+            ..FmmParams::for_tolerance(1e-4)
+        };
+        let fmm = Fmm::new(params);
+        let mut out = vec![DVec3::ZERO; p.len()];
+        // the factor 1/(8πμ) of `direct` (μ = 1) applied here
+        assert!(
+            fmm.velocities(&p, &p, &f, EPS * EPS, &mut out),
+            "through the tree"
+        );
+        let c = 1.0 / (8.0 * std::f64::consts::PI);
+        let out: Vec<DVec3> = out.iter().map(|v| *v * c).collect();
+        errs.push(error(&out, &exact));
+    }
+    eprintln!(
+        "link dipoles: error {:.2e} (f32 near field), {:.2e} (f64)",
+        errs[0], errs[1]
+    );
+    assert!(errs.iter().all(|&e| e <= 1e-4), "{errs:?}");
+    assert!(errs[0] <= errs[1] + 1e-6, "{errs:?}");
+}
+
 /// Targets apart from the sources: a swimmer's worth of points (a cluster 6 μm long) inside
 /// the network, the network's sums at them, and the cluster's sums at the network.
 #[test]
@@ -154,18 +222,26 @@ fn the_fmm_is_deterministic_across_threads() {
     assert!(a == b && b == c, "the FMM's sums differ between runs");
 }
 
-/// Where a tree cannot pay (a few points, all in one place) the FMM sums directly, to the
-/// last bit.
+/// Where a tree cannot pay (a few points, all in one place) the FMM evaluator sums
+/// directly, with the f32 kernel (its sums are asked only to the tolerance): within that
+/// kernel's error (2·10⁻⁶ of the largest velocity) of the f64 sum, and not to the last bit
+/// (the f32 kernel is really the one used).
 #[test]
-fn small_and_degenerate_sums_are_exact() {
+fn small_and_degenerate_sums_are_summed_directly() {
     let (p, f) = cloud(50, 6);
-    assert_eq!(through_fmm(1e-3, &p, &p, &f), direct(&p, &p, &f));
     let same = vec![DVec3::new(1.0, 2.0, 3.0); 3000];
     let fs = vec![DVec3::X; 3000];
-    assert_eq!(
-        through_fmm(1e-3, &same, &same, &fs),
-        direct(&same, &same, &fs)
-    );
+    for (p, f) in [(&p, &f), (&same, &fs)] {
+        let e = CpuEvaluator::with_sums(SumsChoice::Fmm, 1e-3, 0);
+        let mut out = vec![DVec3::ZERO; p.len()];
+        e.point_velocities(p, p, f, EPS, 1.0, &mut out);
+        let s = e.sums_stats().expect("a CPU evaluator counts its sums");
+        assert_eq!((s.direct_sums, s.fmm_sums), (1, 0), "summed directly");
+        assert_eq!(s.fmm.expect("the FMM's account").declined, 1);
+        let exact = direct(p, p, f);
+        let err = error(&out, &exact);
+        assert!(err <= 2e-6 && err > 0.0, "f32 kernel: error {err:.2e}");
+    }
 }
 
 #[test]
@@ -178,11 +254,13 @@ fn the_order_follows_the_tolerance_and_bad_parameters_are_named() {
     let bad = FmmParams {
         order: 1,
         tolerance: 1e-4,
+        single: true,
     };
     assert!(bad.check().unwrap_err().contains("order 1"));
     let bad = FmmParams {
         order: 5,
         tolerance: 2.0,
+        single: false,
     };
     assert!(bad.check().unwrap_err().contains("truncation 2"));
     let _ = Fmm::new(FmmParams::for_tolerance(1e-3));

@@ -98,8 +98,14 @@ impl Evaluator for CpuEvaluator {
         let sums = match &self.fmm {
             None => String::new(),
             Some(f) => format!(
-                ", FMM order {} from {} pairs",
-                f.params.order, self.fmm_from_pairs
+                ", FMM order {} from {} pairs{}",
+                f.params.order,
+                self.fmm_from_pairs,
+                if f.params.single {
+                    ", point sums' kernel in f32"
+                } else {
+                    ""
+                }
             ),
         };
         format!(
@@ -132,11 +138,18 @@ impl Evaluator for CpuEvaluator {
         }
         let soa = PointSoa::new(sources, forces);
         let all = 0..soa.len();
+        // an FMM evaluator's sums are asked only to its tolerance, its direct ones too
+        let single = self.fmm.as_ref().is_some_and(|f| f.params.single);
         out.par_chunks_mut(self.params.chunk)
             .zip(targets.par_chunks(self.params.chunk))
             .for_each(|(o, t)| {
                 for (u, &x) in o.iter_mut().zip(t) {
-                    *u = soa.velocity(x, all.clone(), eps2) * c;
+                    let v = if single {
+                        soa.velocity_single(x, all.clone(), eps2)
+                    } else {
+                        soa.velocity(x, all.clone(), eps2)
+                    };
+                    *u = v * c;
                 }
             });
         self.count(false, pairs, t0);

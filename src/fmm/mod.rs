@@ -25,7 +25,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::kernel::sums::PointSoa;
+use crate::kernel::sums::{LocalSoa, PointSoa};
 use cheb::{apply3, Cheb, MAX_ORDER};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
@@ -40,7 +40,15 @@ pub struct FmmParams {
     /// Singular values of the translation operators kept down to this fraction of the
     /// largest.
     pub tolerance: f64,
+    /// The near field's kernel in f32 ([`PointSoa::velocity_single`], relative error
+    /// ≈ 10⁻⁶): where the far field is asked for no better than [`SINGLE_FROM_TOLERANCE`].
+    pub single: bool,
 }
+
+/// The tightest tolerance at which the near field (and an FMM evaluator's direct sums)
+/// go through the f32 kernel: its error (≈ 10⁻⁶, measured in tests/fmm.rs) is then at most a
+/// tenth of the tolerance.
+pub const SINGLE_FROM_TOLERANCE: f64 = 1e-5;
 
 impl FmmParams {
     /// The order and truncation that give a relative far-field error of about `tol`
@@ -55,6 +63,7 @@ impl FmmParams {
         FmmParams {
             order: (4 + need.ceil().max(-1.0) as i64).clamp(3, 12) as usize,
             tolerance: tol / 4.0,
+            single: tol >= SINGLE_FROM_TOLERANCE,
         }
     }
 
@@ -149,20 +158,28 @@ impl Fmm {
     }
 
     /// The cost model of the tree's depth (measured on this machine's kind, one thread:
-    /// 1.1 ns per directly summed pair, 1.5 in the near field's short runs, 0.06 ns per
-    /// multiply–add of the translations' matrix products), with the rank of the operators
-    /// kept so far (half the full rank before any).
+    /// 1.1 ns per directly summed pair, 1.0 in the near field (with its L2P) with the f64
+    /// kernel, 0.35 and 0.3 with the f32 one, 0.06 ns per multiply–add of the translations'
+    /// matrix products), with the rank of the operators kept so far (before any, 5p²: the
+    /// ranks measured at the default truncation are 90 at p = 4 and 167 at p = 6; a guess
+    /// much above them would decline every tree of a run, and so never make an operator).
     fn cost(&self) -> CostModel {
         let n3 = 3 * self.params.order.pow(3);
+        let p2 = self.params.order.pow(2);
         let k = self
             .ops
             .lock()
             .expect("ops")
             .last()
-            .map_or(n3 / 2, |o| o.rank) as f64;
+            .map_or((5 * p2).min(n3), |o| o.rank) as f64;
+        let (pair, near_pair) = if self.params.single {
+            (0.35e-9, 0.3e-9)
+        } else {
+            (1.1e-9, 1.0e-9)
+        };
         CostModel {
-            pair: 1.1e-9,
-            near_pair: 1.5e-9,
+            pair,
+            near_pair,
             m2l: 0.06e-9 * k * k,
             per_box: 0.1e-9 * (2.0 * n3 as f64 * k) + 1e-6,
         }
@@ -274,16 +291,20 @@ impl Fmm {
                     cheb.weights(xi.x, &mut sx);
                     cheb.weights(xi.y, &mut sy);
                     cheb.weights(xi.z, &mut sz);
+                    // S_c(z) f, then added into each (a, b) row with S_a S_b
                     let f = sf[j];
+                    let mut v = [0.0; 3 * MAX_ORDER];
+                    for cc in 0..p {
+                        v[3 * cc] = sz[cc] * f.x;
+                        v[3 * cc + 1] = sz[cc] * f.y;
+                        v[3 * cc + 2] = sz[cc] * f.z;
+                    }
                     for a in 0..p {
                         for b in 0..p {
                             let sab = sx[a] * sy[b];
                             let row = &mut wb[(a * p + b) * 3 * p..(a * p + b + 1) * 3 * p];
-                            for cc in 0..p {
-                                let s = sab * sz[cc];
-                                row[3 * cc] += s * f.x;
-                                row[3 * cc + 1] += s * f.y;
-                                row[3 * cc + 2] += s * f.z;
+                            for (r, vc) in row.iter_mut().zip(&v[..3 * p]) {
+                                *r += sab * vc;
                             }
                         }
                     }
@@ -458,17 +479,25 @@ impl Fmm {
                 let c = tree.centre(depth, *key);
                 let lb = &lfull_parent[ti * n3..(ti + 1) * n3];
                 // the near field's sources gathered into one run (one long vector loop
-                // per target instead of 27 short ones)
+                // per target instead of 27 short ones): about the leaf's centre in f32
+                // for the f32 kernel, as they are otherwise
+                let mut local = LocalSoa::about(c);
                 let (mut np, mut nf) = (Vec::new(), Vec::new());
                 for d in NEIGHBOURS {
                     if let Some(nk) = shifted(*key, d, depth) {
                         if let Ok(si) = leaf_keys.binary_search(&nk) {
-                            np.extend_from_slice(&sp[leaves[si].1.clone()]);
-                            nf.extend_from_slice(&sf[leaves[si].1.clone()]);
+                            let r = leaves[si].1.clone();
+                            if self.params.single {
+                                local.extend(&sp[r.clone()], &sf[r]);
+                            } else {
+                                np.extend_from_slice(&sp[r.clone()]);
+                                nf.extend_from_slice(&sf[r]);
+                            }
                         }
                     }
                 }
                 let near = PointSoa::new(&np, &nf);
+                let near_len = local.len() + near.len();
                 let (mut sx, mut sy, mut sz) =
                     ([0.0; MAX_ORDER], [0.0; MAX_ORDER], [0.0; MAX_ORDER]);
                 let mut n = 0u64;
@@ -478,21 +507,14 @@ impl Fmm {
                     cheb.weights(xi.x, &mut sx);
                     cheb.weights(xi.y, &mut sy);
                     cheb.weights(xi.z, &mut sz);
-                    let mut acc = [0.0; 3];
-                    for a in 0..p {
-                        for b in 0..p {
-                            let sab = sx[a] * sy[b];
-                            let row = &lb[(a * p + b) * 3 * p..(a * p + b + 1) * 3 * p];
-                            for cc in 0..p {
-                                let s = sab * sz[cc];
-                                acc[0] += s * row[3 * cc];
-                                acc[1] += s * row[3 * cc + 1];
-                                acc[2] += s * row[3 * cc + 2];
-                            }
-                        }
-                    }
-                    *u = DVec3::from(acc) + near.velocity(x, 0..near.len(), eps2);
-                    n += near.len() as u64;
+                    let acc = local_at(p, lb, &sx, &sy, &sz);
+                    let near_field = if self.params.single {
+                        local.velocity(x, eps2)
+                    } else {
+                        near.velocity(x, 0..near.len(), eps2)
+                    };
+                    *u = DVec3::from(acc) + near_field;
+                    n += near_len as u64;
                 }
                 n
             })
@@ -504,4 +526,30 @@ impl Fmm {
         let ranks = ops.iter().flatten().map(|o| o.rank).collect();
         (near_pairs, far_pairs, ranks)
     }
+}
+
+/// L2P: Σ_abc S_a(x) S_b(y) S_c(z) L_abc of a box's local expansion `lb` (p³ 3-vectors, c
+/// fastest) at the weights `sx`, `sy`, `sz`: the (a, b) rows (3p contiguous numbers each)
+/// added with the weights S_a S_b into one row (a loop the compiler vectorizes), which is
+/// then contracted with S_c.
+#[inline]
+fn local_at(p: usize, lb: &[f64], sx: &[f64], sy: &[f64], sz: &[f64]) -> [f64; 3] {
+    let n = 3 * p;
+    let mut y = [0.0; 3 * MAX_ORDER];
+    for (a, &wa) in sx[..p].iter().enumerate() {
+        for (b, &wb) in sy[..p].iter().enumerate() {
+            let w = wa * wb;
+            let row = &lb[(a * p + b) * n..(a * p + b + 1) * n];
+            for (yi, r) in y[..n].iter_mut().zip(row) {
+                *yi += w * r;
+            }
+        }
+    }
+    let mut acc = [0.0; 3];
+    for (c, &wc) in sz[..p].iter().enumerate() {
+        for k in 0..3 {
+            acc[k] += wc * y[3 * c + k];
+        }
+    }
+    acc
 }

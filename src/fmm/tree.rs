@@ -8,6 +8,7 @@
 use std::ops::Range;
 
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// The deepest tree built (21 bits per coordinate fit a u64 key).
 pub(crate) const MAX_DEPTH: usize = 20;
@@ -62,10 +63,18 @@ impl Octree {
             exponent += 4;
         }
         let skeys = leaf_keys(sources, lo, side_of(exponent), top);
-        let tkeys = leaf_keys(targets, lo, side_of(exponent), top);
-        let (src_order, tgt_order) = (sorted_order(&skeys), sorted_order(&tkeys));
+        let src_order = sorted_order(&skeys);
         let ss: Vec<u64> = src_order.iter().map(|&i| skeys[i]).collect();
-        let ts: Vec<u64> = tgt_order.iter().map(|&i| tkeys[i]).collect();
+        // a sum of the points on themselves (the network's) sorts them once
+        let same = std::ptr::eq(targets, sources);
+        let (tgt_order, ts) = if same {
+            (src_order.clone(), ss.clone())
+        } else {
+            let tkeys = leaf_keys(targets, lo, side_of(exponent), top);
+            let order = sorted_order(&tkeys);
+            let ts: Vec<u64> = order.iter().map(|&i| tkeys[i]).collect();
+            (order, ts)
+        };
         // the estimate of each depth: per level the boxes with targets and with sources,
         // and at the leaves Σ targets·sources over shared boxes (their neighbours alike)
         let direct = cost.pair * targets.len() as f64 * sources.len() as f64;
@@ -140,7 +149,7 @@ impl Octree {
 fn leaf_keys(points: &[DVec3], lo: DVec3, side: f64, depth: usize) -> Vec<u64> {
     let max = (1u64 << depth) - 1;
     points
-        .iter()
+        .par_iter()
         .map(|p| {
             let c = ((*p - lo) / side).floor();
             let ix = |v: f64| (v.max(0.0) as u64).min(max);
@@ -152,7 +161,8 @@ fn leaf_keys(points: &[DVec3], lo: DVec3, side: f64, depth: usize) -> Vec<u64> {
 /// The order that sorts `keys` (ties by index: deterministic).
 fn sorted_order(keys: &[u64]) -> Vec<usize> {
     let mut order: Vec<usize> = (0..keys.len()).collect();
-    order.sort_unstable_by_key(|&i| (keys[i], i));
+    // (key, index) pairs are distinct: the parallel sort's result is the only sorted one
+    order.par_sort_unstable_by_key(|&i| (keys[i], i));
     order
 }
 

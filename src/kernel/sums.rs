@@ -6,6 +6,15 @@
 //! lanes are added at the end, then the tail of fewer than four sources), so a machine's
 //! result does not depend on the thread count; the two paths differ only by the rounding
 //! of fused multiply–adds (a few ulp).
+//!
+//! Sums that are only asked to a relative accuracy (those of the fast multipole method,
+//! `run.fmm_tolerance` ≥ 10⁻⁵) have a second inner loop, [`PointSoa::velocity_single`]: the
+//! differences x − y_j in f64 (so that nothing is lost to where the points sit), the kernel
+//! in f32 (sixteen interactions at once with AVX-512; the reciprocal square root as a
+//! 14-bit estimate and one Newton step instead of a division and a square root), the sums
+//! in f32 within blocks of [`SINGLE_BLOCK`] sources and in f64 across them. Its error is
+//! ≈ 10⁻⁶ of the sum (measured in the tests below and in tests/fmm.rs), far below the
+//! tolerances it serves; it is about three times as fast as the f64 loop.
 
 use std::ops::Range;
 
@@ -20,13 +29,22 @@ pub(crate) struct PointSoa {
     pub fx: Vec<f64>,
     pub fy: Vec<f64>,
     pub fz: Vec<f64>,
+    /// The forces rounded to f32, for [`PointSoa::velocity_single`].
+    pub f32: [Vec<f32>; 3],
 }
+
+/// Sources per block of [`PointSoa::velocity_single`]: within a block the lanes add in f32,
+/// across blocks in f64, so that the rounding of a long sum grows with the block, not the
+/// sum.
+pub const SINGLE_BLOCK: usize = 512;
 
 impl PointSoa {
     pub fn new(points: &[DVec3], forces: &[DVec3]) -> Self {
         assert_eq!(points.len(), forces.len(), "one force per point");
         let col = |v: &[DVec3], c: usize| v.iter().map(|p| p[c]).collect::<Vec<f64>>();
+        let single = |c: usize| forces.iter().map(|f| f[c] as f32).collect::<Vec<f32>>();
         PointSoa {
+            f32: [single(0), single(1), single(2)],
             x: col(points, 0),
             y: col(points, 1),
             z: col(points, 2),
@@ -54,6 +72,146 @@ impl PointSoa {
         }
         portable(self, x, range, eps2)
     }
+
+    /// [`PointSoa::velocity`] with the kernel in f32 (relative error ≈ 10⁻⁶; see the
+    /// module's doc): for sums asked only to a tolerance.
+    #[inline]
+    pub fn velocity_single(&self, x: DVec3, range: Range<usize>, eps2: f64) -> DVec3 {
+        assert!(range.end <= self.len() && self.f32.iter().all(|f| f.len() == self.len()));
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx512() {
+                // SAFETY: the CPU has AVX-512 F and DQ (checked above); the range is in
+                // bounds of the positions and the f32 forces (asserted above).
+                return unsafe {
+                    let p = avx512::Mixed::new(x, [&self.x, &self.y, &self.z]);
+                    avx512::single(&p, self.single_forces(), range, eps2)
+                };
+            }
+        }
+        let d = |k: usize| {
+            [
+                (x.x - self.x[k]) as f32,
+                (x.y - self.y[k]) as f32,
+                (x.z - self.z[k]) as f32,
+            ]
+        };
+        portable_single(d, self.single_forces(), range, eps2)
+    }
+
+    fn single_forces(&self) -> [&[f32]; 3] {
+        [&self.f32[0], &self.f32[1], &self.f32[2]]
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn has_avx512() -> bool {
+    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq")
+}
+
+/// The single-precision loop without SIMD: the same lanes (sixteen), blocks and order of
+/// addition as the AVX-512 loop, the reciprocal square root exact in f32; `d(k)` is the
+/// difference x − y_k in f32.
+fn portable_single(
+    d: impl Fn(usize) -> [f32; 3],
+    f: [&[f32]; 3],
+    range: Range<usize>,
+    eps2: f64,
+) -> DVec3 {
+    let e2 = eps2 as f32;
+    let mut total = [[0.0f64; 16]; 3];
+    let mut j = range.start;
+    while j < range.end {
+        let end = (j + SINGLE_BLOCK).min(range.end);
+        let mut acc = [[0.0f32; 16]; 3];
+        for k in j..end {
+            let l = (k - j) % 16;
+            let d = d(k);
+            let f = [f[0][k], f[1][k], f[2][k]];
+            let sv = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + e2;
+            let y = 1.0 / sv.sqrt();
+            let h2 = y * y * y;
+            let h1 = (sv + e2) * h2;
+            let g = (f[0] * d[0] + f[1] * d[1] + f[2] * d[2]) * h2;
+            for c in 0..3 {
+                acc[c][l] += f[c] * h1 + d[c] * g;
+            }
+        }
+        for c in 0..3 {
+            for l in 0..16 {
+                total[c][l] += acc[c][l] as f64;
+            }
+        }
+        j = end;
+    }
+    let lanes = |c: usize| total[c].iter().sum::<f64>();
+    DVec3::new(lanes(0), lanes(1), lanes(2))
+}
+
+/// Point forces in f32 with their positions relative to an `origin` (a box's centre), for
+/// the near field of the fast multipole method: within a few boxes of the origin f32
+/// positions lose nothing that matters (2⁻²⁴ of a box side against ε), and the loop needs
+/// no f64 at all ([`LocalSoa::velocity`], the kernel of [`PointSoa::velocity_single`]).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct LocalSoa {
+    pub origin: DVec3,
+    pub pos: [Vec<f32>; 3],
+    pub f: [Vec<f32>; 3],
+}
+
+impl LocalSoa {
+    /// Empty, about `origin`.
+    pub fn about(origin: DVec3) -> Self {
+        LocalSoa {
+            origin,
+            ..Default::default()
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.pos[0].len()
+    }
+
+    /// Appends point forces.
+    pub fn extend(&mut self, points: &[DVec3], forces: &[DVec3]) {
+        assert_eq!(points.len(), forces.len(), "one force per point");
+        for (p, f) in points.iter().zip(forces) {
+            let r = *p - self.origin;
+            for c in 0..3 {
+                self.pos[c].push(r[c] as f32);
+                self.f[c].push(f[c] as f32);
+            }
+        }
+    }
+
+    /// Σ_j 8πμ S_ε(x − y_j) f_j over all points (the factor 1/(8πμ) left out), `eps2` = ε²,
+    /// the kernel in f32 (relative error ≈ 10⁻⁶).
+    pub fn velocity(&self, x: DVec3, eps2: f64) -> DVec3 {
+        let n = self.len();
+        assert!(self.pos.iter().chain(&self.f).all(|v| v.len() == n));
+        let r = x - self.origin;
+        let t = [r.x as f32, r.y as f32, r.z as f32];
+        let f = [&self.f[0][..], &self.f[1][..], &self.f[2][..]];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx512() {
+                // SAFETY: the CPU has AVX-512 F and DQ (checked above); all six arrays
+                // hold n numbers (asserted above).
+                return unsafe {
+                    let p = avx512::Local::new(t, &self.pos);
+                    avx512::single(&p, f, 0..n, eps2)
+                };
+            }
+        }
+        let p = &self.pos;
+        portable_single(
+            |k| [t[0] - p[0][k], t[1] - p[1][k], t[2] - p[2][k]],
+            f,
+            0..n,
+            eps2,
+        )
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -62,12 +220,16 @@ fn has_avx_fma() -> bool {
     std::is_x86_feature_detected!("avx") && std::is_x86_feature_detected!("fma")
 }
 
-/// Whether the vectorized path is in use on this machine (for `swimnet info`).
+/// Which vectorized paths are in use on this machine (for `swimnet info`): the f64 loop's,
+/// then the f32 loop's (sums asked to a tolerance).
 pub fn simd_path() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {
-        if has_avx_fma() {
-            return "avx+fma";
+        match (has_avx_fma(), has_avx512()) {
+            (true, true) => return "f64 avx+fma, f32 avx512",
+            (true, false) => return "f64 avx+fma, f32 portable",
+            (false, true) => return "f64 portable, f32 avx512",
+            (false, false) => {}
         }
     }
     "portable"
@@ -176,6 +338,180 @@ mod avx {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use std::arch::x86_64::*;
+    use std::ops::Range;
+
+    use glam::DVec3;
+
+    use super::SINGLE_BLOCK;
+
+    /// Where the sixteen differences x − y_j of a step come from.
+    pub trait Differences {
+        /// Component `c` of x − y_{j..j+16} in f32, zero in the lanes past `mask`.
+        ///
+        /// # Safety
+        /// The CPU must have AVX-512 F and DQ; the lanes in `mask` must be within the
+        /// positions.
+        unsafe fn load(&self, c: usize, j: usize, mask: u16) -> __m512;
+    }
+
+    /// f64 positions: the differences made in f64, then rounded.
+    pub struct Mixed<'a> {
+        t: [__m512d; 3],
+        p: [&'a [f64]; 3],
+    }
+
+    impl<'a> Mixed<'a> {
+        /// # Safety
+        /// The CPU must have AVX-512 F.
+        #[target_feature(enable = "avx512f")]
+        pub unsafe fn new(x: DVec3, p: [&'a [f64]; 3]) -> Self {
+            Mixed {
+                t: [
+                    _mm512_set1_pd(x.x),
+                    _mm512_set1_pd(x.y),
+                    _mm512_set1_pd(x.z),
+                ],
+                p,
+            }
+        }
+    }
+
+    impl Differences for Mixed<'_> {
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512dq")]
+        unsafe fn load(&self, c: usize, j: usize, mask: u16) -> __m512 {
+            let base = self.p[c].as_ptr().wrapping_add(j);
+            // SAFETY: masked-out lanes are not read (AVX-512 masked loads do not touch
+            // them); the others are within the positions (caller's contract).
+            let (a, b) = unsafe {
+                (
+                    _mm512_maskz_loadu_pd(mask as u8, base),
+                    _mm512_maskz_loadu_pd((mask >> 8) as u8, base.wrapping_add(8)),
+                )
+            };
+            let lo = _mm512_cvtpd_ps(_mm512_sub_pd(self.t[c], a));
+            let hi = _mm512_cvtpd_ps(_mm512_sub_pd(self.t[c], b));
+            _mm512_insertf32x8::<1>(_mm512_castps256_ps512(lo), hi)
+        }
+    }
+
+    /// f32 positions about an origin (the target given about the same origin).
+    pub struct Local<'a> {
+        t: [__m512; 3],
+        p: &'a [Vec<f32>; 3],
+    }
+
+    impl<'a> Local<'a> {
+        /// # Safety
+        /// The CPU must have AVX-512 F.
+        #[target_feature(enable = "avx512f")]
+        pub unsafe fn new(x: [f32; 3], p: &'a [Vec<f32>; 3]) -> Self {
+            Local {
+                t: [
+                    _mm512_set1_ps(x[0]),
+                    _mm512_set1_ps(x[1]),
+                    _mm512_set1_ps(x[2]),
+                ],
+                p,
+            }
+        }
+    }
+
+    impl Differences for Local<'_> {
+        #[inline]
+        #[target_feature(enable = "avx512f,avx512dq")]
+        unsafe fn load(&self, c: usize, j: usize, mask: u16) -> __m512 {
+            // SAFETY: as for `Mixed`.
+            let y = unsafe { _mm512_maskz_loadu_ps(mask, self.p[c].as_ptr().wrapping_add(j)) };
+            _mm512_sub_ps(self.t[c], y)
+        }
+    }
+
+    /// # Safety
+    /// The CPU must have AVX-512 F and DQ.
+    #[inline]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    unsafe fn widen(v: __m512) -> (__m512d, __m512d) {
+        (
+            _mm512_cvtps_pd(_mm512_castps512_ps256(v)),
+            _mm512_cvtps_pd(_mm512_extractf32x8_ps::<1>(v)),
+        )
+    }
+
+    /// Σ_{j ∈ range} 8πμ S_ε(d_j) f_j with the kernel in f32 (see the module's doc).
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512 F and DQ; `range` must be within the positions of `p` and
+    /// the forces `f`.
+    #[target_feature(enable = "avx512f,avx512dq")]
+    pub unsafe fn single<P: Differences>(
+        p: &P,
+        f: [&[f32]; 3],
+        range: Range<usize>,
+        eps2: f64,
+    ) -> DVec3 {
+        let e2 = _mm512_set1_ps(eps2 as f32);
+        let half = _mm512_set1_ps(0.5);
+        let three_halves = _mm512_set1_ps(1.5);
+        let mut total = [_mm512_setzero_pd(); 6];
+        let mut j = range.start;
+        while j < range.end {
+            let end = (j + SINGLE_BLOCK).min(range.end);
+            let mut u = [_mm512_setzero_ps(); 3];
+            while j < end {
+                let left = end - j;
+                let mask: u16 = if left >= 16 {
+                    u16::MAX
+                } else {
+                    (1u16 << left) - 1
+                };
+                // SAFETY: lanes in `mask` are below `end` ≤ the arrays' length (caller's
+                // contract); masked-out lanes are not read.
+                let (dx, dy, dz, fx, fy, fz) = unsafe {
+                    (
+                        p.load(0, j, mask),
+                        p.load(1, j, mask),
+                        p.load(2, j, mask),
+                        _mm512_maskz_loadu_ps(mask, f[0].as_ptr().wrapping_add(j)),
+                        _mm512_maskz_loadu_ps(mask, f[1].as_ptr().wrapping_add(j)),
+                        _mm512_maskz_loadu_ps(mask, f[2].as_ptr().wrapping_add(j)),
+                    )
+                };
+                // masked-out lanes have zero force and add nothing
+                let r2 = _mm512_fmadd_ps(dz, dz, _mm512_fmadd_ps(dy, dy, _mm512_mul_ps(dx, dx)));
+                let sv = _mm512_add_ps(r2, e2);
+                // 1/√s: the 14-bit estimate and one Newton step (relative error ≈ 10⁻⁸)
+                let y0 = _mm512_rsqrt14_ps(sv);
+                let hs = _mm512_mul_ps(half, sv);
+                let y = _mm512_mul_ps(
+                    y0,
+                    _mm512_fnmadd_ps(hs, _mm512_mul_ps(y0, y0), three_halves),
+                );
+                let h2 = _mm512_mul_ps(_mm512_mul_ps(y, y), y);
+                let h1 = _mm512_mul_ps(_mm512_add_ps(sv, e2), h2);
+                let fd = _mm512_fmadd_ps(fz, dz, _mm512_fmadd_ps(fy, dy, _mm512_mul_ps(fx, dx)));
+                let g = _mm512_mul_ps(fd, h2);
+                u[0] = _mm512_add_ps(u[0], _mm512_fmadd_ps(fx, h1, _mm512_mul_ps(dx, g)));
+                u[1] = _mm512_add_ps(u[1], _mm512_fmadd_ps(fy, h1, _mm512_mul_ps(dy, g)));
+                u[2] = _mm512_add_ps(u[2], _mm512_fmadd_ps(fz, h1, _mm512_mul_ps(dz, g)));
+                j += 16;
+            }
+            j = end;
+            for c in 0..3 {
+                // SAFETY: the CPU has AVX-512 F and DQ (this function's contract).
+                let (lo, hi) = unsafe { widen(u[c]) };
+                total[2 * c] = _mm512_add_pd(total[2 * c], lo);
+                total[2 * c + 1] = _mm512_add_pd(total[2 * c + 1], hi);
+            }
+        }
+        let sum = |c: usize| _mm512_reduce_add_pd(_mm512_add_pd(total[2 * c], total[2 * c + 1]));
+        DVec3::new(sum(0), sum(1), sum(2))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -218,5 +554,60 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The single-precision loop (both paths, both kinds of positions) against the f64 sum
+    /// of `apply`: relative to
+    /// the sum of the terms' sizes within 2·10⁻⁶, for lengths around every lane and block
+    /// boundary, a target on a source included.
+    #[test]
+    fn the_single_precision_loop_is_within_its_stated_error() {
+        let n = 2 * SINGLE_BLOCK + 40;
+        let (p, f) = cloud(n, 11);
+        let s = PointSoa::new(&p, &f);
+        let eps2 = 0.08f64.powi(2);
+        let mut worst = 0.0f64;
+        for x in [DVec3::new(0.3, -0.2, 0.9), p[5], DVec3::new(20.0, 0.0, 0.0)] {
+            for a in [0, 1, 7] {
+                for len in [
+                    0,
+                    1,
+                    15,
+                    16,
+                    17,
+                    31,
+                    33,
+                    SINGLE_BLOCK,
+                    SINGLE_BLOCK + 3,
+                    n - 7,
+                ] {
+                    let r = a..a + len;
+                    let plain: DVec3 = r.clone().map(|j| apply(x - p[j], f[j], eps2)).sum();
+                    let scale = r
+                        .clone()
+                        .map(|j| apply(x - p[j], f[j], eps2).length())
+                        .sum::<f64>()
+                        .max(1e-300);
+                    let d = |k: usize| {
+                        let v = x - p[k];
+                        [v.x as f32, v.y as f32, v.z as f32]
+                    };
+                    let mut local = LocalSoa::about(p[3] + DVec3::new(0.1, 0.0, -0.1));
+                    local.extend(&p[r.clone()], &f[r.clone()]);
+                    for v in [
+                        s.velocity_single(x, r.clone(), eps2),
+                        portable_single(d, s.single_forces(), r.clone(), eps2),
+                        local.velocity(x, eps2),
+                    ] {
+                        let e = (v - plain).length() / scale;
+                        worst = worst.max(e);
+                        assert!(e <= 2e-6, "{a} {len}: {e:.2e}");
+                    }
+                }
+            }
+        }
+        eprintln!("single precision: worst error {worst:.2e} of the terms' sizes");
+        // the f32 path is really in use: its error is far above f64 rounding
+        assert!(worst > 1e-12, "the single loop rounds like f32");
     }
 }
