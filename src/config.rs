@@ -83,7 +83,9 @@ pub struct RunConfig {
     /// How the CPU sums over many points: "auto" (the fast multipole method for large
     /// networks, direct sums below), "direct" or "fmm" (docs/model.md, "Sums").
     pub sums: crate::backend::SumsChoice,
-    /// The FMM's far-field error relative to the largest velocity of a sum.
+    /// The FMM's far-field error relative to the largest velocity of a sum (its near field
+    /// and the FMM evaluator's direct sums then take the f32 kernel, ≈ 10⁻⁶: at most a tenth
+    /// of the tightest tolerance allowed, 10⁻⁵).
     pub fmm_tolerance: f64,
     /// Write steps.csv: every trial step of the integrator (size, error, outcome, the state
     /// component that limited it), for finding out where a run spends its steps.

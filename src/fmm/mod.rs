@@ -5,7 +5,8 @@
 //! for the regularized Stokeslet itself: the kernel is smooth at any distance (ε > 0), so its
 //! Chebyshev interpolant of order p on two well-separated boxes converges spectrally and
 //! the far field is that interpolant; the near field (a leaf and its 26 neighbours) is the
-//! exact sum of [`crate::kernel::sums`]. The 3 × 3 kernel is interpolated whole (no
+//! direct sum of [`crate::kernel::sums`], in f32 where the tolerance allows
+//! ([`FmmParams::single`]: the points about the leaf's centre, [`LocalSoa`]). The 3 × 3 kernel is interpolated whole (no
 //! decomposition into harmonic potentials, so no cancellation of large terms), and each
 //! level's 316 translation operators share one SVD basis (see [`ops`]). The tree is
 //! uniform (see [`tree`]), rebuilt at every call (the points move); the operators depend
@@ -40,8 +41,9 @@ pub struct FmmParams {
     /// Singular values of the translation operators kept down to this fraction of the
     /// largest.
     pub tolerance: f64,
-    /// The near field's kernel in f32 ([`PointSoa::velocity_single`], relative error
-    /// ≈ 10⁻⁶): where the far field is asked for no better than [`SINGLE_FROM_TOLERANCE`].
+    /// The near field's kernel in f32 ([`LocalSoa::velocity`], relative error ≈ 10⁻⁶), and
+    /// so the FMM evaluator's direct sums ([`PointSoa::velocity_single`]): where the far
+    /// field is asked for no better than [`SINGLE_FROM_TOLERANCE`].
     pub single: bool,
 }
 
