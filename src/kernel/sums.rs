@@ -532,6 +532,13 @@ mod tests {
 
     /// Both paths against the plain sum of `apply`, for every length 0..=13 and offsets
     /// (all tails), including a target on a source.
+    /// Σ_{j ∈ r} apply(x − p_j, f_j) and the sum of the terms' sizes.
+    fn plain_sum(p: &[DVec3], f: &[DVec3], x: DVec3, r: Range<usize>, eps2: f64) -> (DVec3, f64) {
+        let terms = || r.clone().map(|j| apply(x - p[j], f[j], eps2));
+        let scale = terms().map(|t| t.length()).sum::<f64>().max(1e-300);
+        (terms().sum(), scale)
+    }
+
     #[test]
     fn simd_and_portable_equal_the_plain_sum() {
         let (p, f) = cloud(40, 7);
@@ -541,12 +548,7 @@ mod tests {
             for a in 0..5 {
                 for len in 0..=13 {
                     let r = a..a + len;
-                    let plain: DVec3 = r.clone().map(|j| apply(x - p[j], f[j], eps2)).sum();
-                    let scale = r
-                        .clone()
-                        .map(|j| apply(x - p[j], f[j], eps2).length())
-                        .sum::<f64>()
-                        .max(1e-300);
+                    let (plain, scale) = plain_sum(&p, &f, x, r.clone(), eps2);
                     let v = s.velocity(x, r.clone(), eps2);
                     let w = portable(&s, x, r.clone(), eps2);
                     assert!((v - plain).length() <= 1e-14 * scale, "{a} {len}");
@@ -557,9 +559,8 @@ mod tests {
     }
 
     /// The single-precision loop (both paths, both kinds of positions) against the f64 sum
-    /// of `apply`: relative to
-    /// the sum of the terms' sizes within 2·10⁻⁶, for lengths around every lane and block
-    /// boundary, a target on a source included.
+    /// of `apply`: within 2·10⁻⁶ of the sum of the terms' sizes, for lengths around every
+    /// lane and block boundary, a target on a source included.
     #[test]
     fn the_single_precision_loop_is_within_its_stated_error() {
         let n = 2 * SINGLE_BLOCK + 40;
@@ -582,22 +583,22 @@ mod tests {
                     n - 7,
                 ] {
                     let r = a..a + len;
-                    let plain: DVec3 = r.clone().map(|j| apply(x - p[j], f[j], eps2)).sum();
-                    let scale = r
-                        .clone()
-                        .map(|j| apply(x - p[j], f[j], eps2).length())
-                        .sum::<f64>()
-                        .max(1e-300);
+                    let (plain, scale) = plain_sum(&p, &f, x, r.clone(), eps2);
                     let d = |k: usize| {
                         let v = x - p[k];
                         [v.x as f32, v.y as f32, v.z as f32]
                     };
                     let mut local = LocalSoa::about(p[3] + DVec3::new(0.1, 0.0, -0.1));
                     local.extend(&p[r.clone()], &f[r.clone()]);
+                    let t = (x - local.origin).as_vec3().to_array();
+                    let q = &local.pos;
+                    let dl = |k: usize| [t[0] - q[0][k], t[1] - q[1][k], t[2] - q[2][k]];
+                    let lf = [&local.f[0][..], &local.f[1][..], &local.f[2][..]];
                     for v in [
                         s.velocity_single(x, r.clone(), eps2),
                         portable_single(d, s.single_forces(), r.clone(), eps2),
                         local.velocity(x, eps2),
+                        portable_single(dl, lf, 0..local.len(), eps2),
                     ] {
                         let e = (v - plain).length() / scale;
                         worst = worst.max(e);
