@@ -473,6 +473,10 @@ fn a_short_coupled_run_through_the_fmm_is_within_the_runs_own_error() {
         log.contains("relative residual ≤ 1.0e-6"),
         "the anchors' residual follows the FMM's tolerance"
     );
+    assert!(
+        log.contains("point sums' kernel in f32"),
+        "run.log says the near field is f32"
+    );
     let line = log
         .lines()
         .find(|l| l.contains("point sums (run.sums)"))

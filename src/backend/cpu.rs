@@ -155,6 +155,14 @@ impl Evaluator for CpuEvaluator {
         self.count(false, pairs, t0);
     }
 
+    fn precision(&self) -> &'static str {
+        if self.fmm.as_ref().is_some_and(|f| f.params.single) {
+            "f64 (point sums' near field and direct part f32)"
+        } else {
+            "f64"
+        }
+    }
+
     fn sums_tolerance(&self) -> Option<f64> {
         self.fmm.as_ref().map(|_| self.fmm_tolerance)
     }
