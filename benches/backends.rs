@@ -1,4 +1,5 @@
-//! The CPU and GPU backends on the same inputs: point sums (targets × sources) and surface
+//! The CPU and GPU backends on the same inputs: point sums (targets × sources; on the CPU
+//! also the FMM evaluator's direct sums, with the f32 kernel, up to 4 096²) and surface
 //! sums (targets × elements of the default swimmer), at several sizes. Throughput is in
 //! interactions (target–source pairs, or target–element pairs) per second. The GPU columns
 //! appear when wgpu finds an adapter (`swimnet info`); set WGPU_BACKEND=vulkan for lavapipe.
@@ -11,7 +12,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use glam::DVec3;
 use swimnet::backend::cpu::CpuEvaluator;
 use swimnet::backend::gpu::{choose, Choice, GpuDevice, GpuEvaluator, Precision};
-use swimnet::backend::Evaluator;
+use swimnet::backend::{Evaluator, SumsChoice};
 use swimnet::config::LoadedConfig;
 use swimnet::rng::SplitMix64;
 
@@ -23,8 +24,12 @@ fn points(n: usize, seed: u64) -> Vec<DVec3> {
 }
 
 fn backends() -> Vec<(String, Box<dyn Evaluator>)> {
-    let mut v: Vec<(String, Box<dyn Evaluator>)> =
-        vec![("cpu-f64".into(), Box::new(CpuEvaluator::default()))];
+    // the FMM evaluator at sums too small for a tree: its direct sums, the f32 kernel
+    let fmm_direct = CpuEvaluator::with_sums(SumsChoice::Fmm, 1e-4, 0);
+    let mut v: Vec<(String, Box<dyn Evaluator>)> = vec![
+        ("cpu-f64".into(), Box::new(CpuEvaluator::default())),
+        ("cpu-f32-fmm-direct".into(), Box::new(fmm_direct)),
+    ];
     if let Some((a, s)) = choose(Choice::Any) {
         for p in [Precision::F32, Precision::F64] {
             if p == Precision::F64 && !s.shader_f64 {
@@ -52,6 +57,10 @@ fn point_sums(c: &mut Criterion) {
         let mut out = vec![DVec3::ZERO; n];
         g.throughput(Throughput::Elements((n * n) as u64));
         for (name, e) in &evals {
+            if name.contains("fmm-direct") && n > 4096 {
+                // a tree would pay here: not the direct sum any more
+                continue;
+            }
             g.bench_with_input(BenchmarkId::new(name.as_str(), n), &n, |b, _| {
                 b.iter(|| e.point_velocities(&t, &s, &f, 0.0796, 1.0, &mut out))
             });

@@ -88,6 +88,13 @@ impl PointSoa {
                     avx512::single(&p, self.single_forces(), range, eps2)
                 };
             }
+            if has_avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA (checked above); bounds as above.
+                return unsafe {
+                    let p = avx2::Mixed::new(x, [&self.x, &self.y, &self.z]);
+                    avx2::single(&p, self.single_forces(), range, eps2)
+                };
+            }
         }
         let d = |k: usize| {
             [
@@ -106,44 +113,59 @@ impl PointSoa {
 
 #[cfg(target_arch = "x86_64")]
 #[inline]
+fn has_avx2_fma() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline]
 fn has_avx512() -> bool {
     std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512dq")
 }
 
 /// The single-precision loop without SIMD: the same lanes (sixteen), blocks and order of
 /// addition as the AVX-512 loop, the reciprocal square root exact in f32; `d(k)` is the
-/// difference x − y_k in f32.
+/// difference x − y_k in f32. The sixteen lanes of a step are one fixed-length loop, which
+/// the compiler vectorizes for the target's baseline SIMD.
 fn portable_single(
     d: impl Fn(usize) -> [f32; 3],
     f: [&[f32]; 3],
     range: Range<usize>,
     eps2: f64,
 ) -> DVec3 {
+    #[inline(always)]
+    fn step(d: [f32; 3], f: [f32; 3], e2: f32, acc: &mut [[f32; 16]; 3], l: usize) {
+        let sv = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + e2;
+        let y = 1.0 / sv.sqrt();
+        let h2 = y * y * y;
+        let h1 = (sv + e2) * h2;
+        let g = (f[0] * d[0] + f[1] * d[1] + f[2] * d[2]) * h2;
+        for c in 0..3 {
+            acc[c][l] += f[c] * h1 + d[c] * g;
+        }
+    }
     let e2 = eps2 as f32;
+    let force = |k: usize| [f[0][k], f[1][k], f[2][k]];
     let mut total = [[0.0f64; 16]; 3];
     let mut j = range.start;
     while j < range.end {
         let end = (j + SINGLE_BLOCK).min(range.end);
         let mut acc = [[0.0f32; 16]; 3];
-        for k in j..end {
-            let l = (k - j) % 16;
-            let d = d(k);
-            let f = [f[0][k], f[1][k], f[2][k]];
-            let sv = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + e2;
-            let y = 1.0 / sv.sqrt();
-            let h2 = y * y * y;
-            let h1 = (sv + e2) * h2;
-            let g = (f[0] * d[0] + f[1] * d[1] + f[2] * d[2]) * h2;
-            for c in 0..3 {
-                acc[c][l] += f[c] * h1 + d[c] * g;
+        while j + 16 <= end {
+            for l in 0..16 {
+                step(d(j + l), force(j + l), e2, &mut acc, l);
             }
+            j += 16;
         }
+        for k in j..end {
+            step(d(k), force(k), e2, &mut acc, k - j);
+        }
+        j = end;
         for c in 0..3 {
             for l in 0..16 {
                 total[c][l] += acc[c][l] as f64;
             }
         }
-        j = end;
     }
     let lanes = |c: usize| total[c].iter().sum::<f64>();
     DVec3::new(lanes(0), lanes(1), lanes(2))
@@ -201,6 +223,13 @@ impl LocalSoa {
                 return unsafe {
                     let p = avx512::Local::new(t, &self.pos);
                     avx512::single(&p, f, 0..n, eps2)
+                };
+            }
+            if has_avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA (checked above); sizes as above.
+                return unsafe {
+                    let p = avx2::Local::new(t, &self.pos);
+                    avx2::single(&p, f, 0..n, eps2)
                 };
             }
         }
@@ -512,6 +541,196 @@ mod avx512 {
     }
 }
 
+/// The f32 loop with AVX2 and FMA (CPUs without AVX-512): eight lanes, masked loads for the
+/// last step, 1/√s from the 12-bit `rsqrt` estimate and one Newton step (relative error
+/// ≈ 10⁻⁷); blocks and the f64 sums across them as in [`avx512`].
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+    use std::ops::Range;
+
+    use glam::DVec3;
+
+    use super::SINGLE_BLOCK;
+
+    /// Where the eight differences x − y_j of a step come from.
+    pub trait Differences {
+        /// Component `c` of x − y_{j..j+8} in f32, zero in lanes `left..8`.
+        ///
+        /// # Safety
+        /// The CPU must have AVX2; lanes below `left` must be within the positions.
+        unsafe fn load(&self, c: usize, j: usize, left: usize) -> __m256;
+    }
+
+    /// The mask of the first `left` of eight 32-bit lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn mask32(left: usize) -> __m256i {
+        let n = left.min(8) as i32;
+        _mm256_cmpgt_epi32(
+            _mm256_set1_epi32(n),
+            _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+        )
+    }
+
+    /// The mask of the first `left` of four 64-bit lanes.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn mask64(left: usize) -> __m256i {
+        let n = left.min(4) as i64;
+        _mm256_cmpgt_epi64(_mm256_set1_epi64x(n), _mm256_setr_epi64x(0, 1, 2, 3))
+    }
+
+    /// f64 positions: the differences made in f64, then rounded.
+    pub struct Mixed<'a> {
+        t: [__m256d; 3],
+        p: [&'a [f64]; 3],
+    }
+
+    impl<'a> Mixed<'a> {
+        /// # Safety
+        /// The CPU must have AVX.
+        #[target_feature(enable = "avx")]
+        pub unsafe fn new(x: DVec3, p: [&'a [f64]; 3]) -> Self {
+            Mixed {
+                t: [
+                    _mm256_set1_pd(x.x),
+                    _mm256_set1_pd(x.y),
+                    _mm256_set1_pd(x.z),
+                ],
+                p,
+            }
+        }
+    }
+
+    impl Differences for Mixed<'_> {
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn load(&self, c: usize, j: usize, left: usize) -> __m256 {
+            let base = self.p[c].as_ptr().wrapping_add(j);
+            // SAFETY: masked loads read only the lanes in their mask (the first `left`,
+            // within the positions by the caller's contract).
+            let (a, b) = unsafe {
+                (
+                    _mm256_maskload_pd(base, mask64(left)),
+                    _mm256_maskload_pd(base.wrapping_add(4), mask64(left.saturating_sub(4))),
+                )
+            };
+            let lo = _mm256_cvtpd_ps(_mm256_sub_pd(self.t[c], a));
+            let hi = _mm256_cvtpd_ps(_mm256_sub_pd(self.t[c], b));
+            _mm256_insertf128_ps::<1>(_mm256_castps128_ps256(lo), hi)
+        }
+    }
+
+    /// f32 positions about an origin (the target given about the same origin).
+    pub struct Local<'a> {
+        t: [__m256; 3],
+        p: &'a [Vec<f32>; 3],
+    }
+
+    impl<'a> Local<'a> {
+        /// # Safety
+        /// The CPU must have AVX.
+        #[target_feature(enable = "avx")]
+        pub unsafe fn new(x: [f32; 3], p: &'a [Vec<f32>; 3]) -> Self {
+            Local {
+                t: [
+                    _mm256_set1_ps(x[0]),
+                    _mm256_set1_ps(x[1]),
+                    _mm256_set1_ps(x[2]),
+                ],
+                p,
+            }
+        }
+    }
+
+    impl Differences for Local<'_> {
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        unsafe fn load(&self, c: usize, j: usize, left: usize) -> __m256 {
+            // SAFETY: as for `Mixed`.
+            let y = unsafe { _mm256_maskload_ps(self.p[c].as_ptr().wrapping_add(j), mask32(left)) };
+            _mm256_sub_ps(self.t[c], y)
+        }
+    }
+
+    /// Σ_{j ∈ range} 8πμ S_ε(d_j) f_j with the kernel in f32.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA; `range` must be within the positions of `p` and the
+    /// forces `f`.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn single<P: Differences>(
+        p: &P,
+        f: [&[f32]; 3],
+        range: Range<usize>,
+        eps2: f64,
+    ) -> DVec3 {
+        let e2 = _mm256_set1_ps(eps2 as f32);
+        let half = _mm256_set1_ps(0.5);
+        let three_halves = _mm256_set1_ps(1.5);
+        let mut total = [_mm256_setzero_pd(); 6];
+        let mut j = range.start;
+        while j < range.end {
+            let end = (j + SINGLE_BLOCK).min(range.end);
+            let mut u = [_mm256_setzero_ps(); 3];
+            while j < end {
+                let left = end - j;
+                let m = mask32(left);
+                // SAFETY: lanes below `left` are below `end` ≤ the arrays' length (caller's
+                // contract); masked loads read no other lane.
+                let (dx, dy, dz, fx, fy, fz) = unsafe {
+                    (
+                        p.load(0, j, left),
+                        p.load(1, j, left),
+                        p.load(2, j, left),
+                        _mm256_maskload_ps(f[0].as_ptr().wrapping_add(j), m),
+                        _mm256_maskload_ps(f[1].as_ptr().wrapping_add(j), m),
+                        _mm256_maskload_ps(f[2].as_ptr().wrapping_add(j), m),
+                    )
+                };
+                // masked-out lanes have zero force and add nothing
+                let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+                let sv = _mm256_add_ps(r2, e2);
+                let y0 = _mm256_rsqrt_ps(sv);
+                let hs = _mm256_mul_ps(half, sv);
+                let y = _mm256_mul_ps(
+                    y0,
+                    _mm256_fnmadd_ps(hs, _mm256_mul_ps(y0, y0), three_halves),
+                );
+                let h2 = _mm256_mul_ps(_mm256_mul_ps(y, y), y);
+                let h1 = _mm256_mul_ps(_mm256_add_ps(sv, e2), h2);
+                let fd = _mm256_fmadd_ps(fz, dz, _mm256_fmadd_ps(fy, dy, _mm256_mul_ps(fx, dx)));
+                let g = _mm256_mul_ps(fd, h2);
+                u[0] = _mm256_add_ps(u[0], _mm256_fmadd_ps(fx, h1, _mm256_mul_ps(dx, g)));
+                u[1] = _mm256_add_ps(u[1], _mm256_fmadd_ps(fy, h1, _mm256_mul_ps(dy, g)));
+                u[2] = _mm256_add_ps(u[2], _mm256_fmadd_ps(fz, h1, _mm256_mul_ps(dz, g)));
+                j += 8;
+            }
+            j = end;
+            for c in 0..3 {
+                let lo = _mm256_cvtps_pd(_mm256_castps256_ps128(u[c]));
+                let hi = _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(u[c]));
+                total[2 * c] = _mm256_add_pd(total[2 * c], lo);
+                total[2 * c + 1] = _mm256_add_pd(total[2 * c + 1], hi);
+            }
+        }
+        let mut out = [0.0; 3];
+        for (c, o) in out.iter_mut().enumerate() {
+            let mut l = [0.0; 4];
+            // SAFETY: `l` holds four f64.
+            unsafe {
+                _mm256_storeu_pd(
+                    l.as_mut_ptr(),
+                    _mm256_add_pd(total[2 * c], total[2 * c + 1]),
+                )
+            };
+            *o = (l[0] + l[1]) + (l[2] + l[3]);
+        }
+        DVec3::from(out)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -558,8 +777,8 @@ mod tests {
         }
     }
 
-    /// The single-precision loop (both paths, both kinds of positions) against the f64 sum
-    /// of `apply`: within 2·10⁻⁶ of the sum of the terms' sizes, for lengths around every
+    /// The single-precision loop (every path this CPU has: AVX-512, AVX2, portable; both
+    /// kinds of positions) against the f64 sum of `apply`: within 2·10⁻⁶ of the sum of the terms' sizes, for lengths around every
     /// lane and block boundary, a target on a source included.
     #[test]
     fn the_single_precision_loop_is_within_its_stated_error() {
@@ -594,12 +813,23 @@ mod tests {
                     let q = &local.pos;
                     let dl = |k: usize| [t[0] - q[0][k], t[1] - q[1][k], t[2] - q[2][k]];
                     let lf = [&local.f[0][..], &local.f[1][..], &local.f[2][..]];
-                    for v in [
+                    let mut paths = vec![
                         s.velocity_single(x, r.clone(), eps2),
                         portable_single(d, s.single_forces(), r.clone(), eps2),
                         local.velocity(x, eps2),
                         portable_single(dl, lf, 0..local.len(), eps2),
-                    ] {
+                    ];
+                    #[cfg(target_arch = "x86_64")]
+                    if has_avx2_fma() {
+                        // SAFETY: the CPU has AVX2 and FMA; the ranges are in bounds.
+                        unsafe {
+                            let m = avx2::Mixed::new(x, [&s.x, &s.y, &s.z]);
+                            paths.push(avx2::single(&m, s.single_forces(), r.clone(), eps2));
+                            let l = avx2::Local::new(t, &local.pos);
+                            paths.push(avx2::single(&l, lf, 0..local.len(), eps2));
+                        }
+                    }
+                    for v in paths {
                         let e = (v - plain).length() / scale;
                         worst = worst.max(e);
                         assert!(e <= 2e-6, "{a} {len}: {e:.2e}");
