@@ -176,6 +176,27 @@ fn link_dipoles_through_the_f32_near_field_keep_the_tolerance() {
     assert!(errs[0] <= errs[1] + 1e-6, "{errs:?}");
 }
 
+/// A blown-up trial state (lattice_1e5's contact met forces of 10²⁸ fN with nodes flung far
+/// away: the f32 kernel overflowed to ∞ and NaN, which broke the anchors' conjugate
+/// gradients; here forces of 10³⁸ fN, whose terms overflow f32 near the source): the FMM
+/// evaluator's sums, through the tree and direct, stay finite and within the tolerance of
+/// the f64 direct sum, as the f64 sums do (the integrator then rejects the step).
+#[test]
+fn blown_up_forces_stay_finite_in_the_f32_kernel() {
+    let (p, f) = lattice_with_pressed_nodes(14, 4);
+    let f: Vec<DVec3> = f.iter().map(|v| *v * 1e38).collect();
+    let exact = direct(&p, &p, &f);
+    for sums in [SumsChoice::Fmm, SumsChoice::Auto] {
+        // Fmm: through the tree; Auto below its pair threshold: direct with the f32 kernel
+        let e = CpuEvaluator::with_sums(sums, 1e-4, 10_240);
+        let mut out = vec![DVec3::ZERO; p.len()];
+        e.point_velocities(&p, &p, &f, EPS, 1.0, &mut out);
+        assert!(out.iter().all(|v| v.is_finite()), "{sums:?}: finite");
+        let err = error(&out, &exact);
+        assert!(err <= 1e-4, "{sums:?}: error {err:.2e}");
+    }
+}
+
 /// Targets apart from the sources: a swimmer's worth of points (a cluster 6 μm long) inside
 /// the network, the network's sums at them, and the cluster's sums at the network.
 #[test]

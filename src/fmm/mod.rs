@@ -26,7 +26,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::kernel::sums::{LocalSoa, PointSoa};
+use crate::kernel::sums::{self, LocalSoa, PointSoa};
 use cheb::{apply3, Cheb, MAX_ORDER};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
@@ -462,7 +462,12 @@ impl Fmm {
         }
 
         lap(|s| &mut s.translation_seconds);
-        // leaves: L2P and the exact near field
+        // leaves: L2P and the exact near field (f32 where asked and the points allow)
+        let single_scale = if self.params.single {
+            sums::single_scale(&sp, &sf).filter(|_| sums::single_scale(targets, &[]).is_some())
+        } else {
+            None
+        };
         let leaves = &tree.src_leaves;
         let leaf_keys: Vec<u64> = leaves.iter().map(|l| l.0).collect();
         let mut sorted_out = vec![DVec3::ZERO; targets.len()];
@@ -483,13 +488,13 @@ impl Fmm {
                 // the near field's sources gathered into one run (one long vector loop
                 // per target instead of 27 short ones): about the leaf's centre in f32
                 // for the f32 kernel, as they are otherwise
-                let mut local = LocalSoa::about(c);
+                let mut local = LocalSoa::about(c, single_scale.unwrap_or(1.0));
                 let (mut np, mut nf) = (Vec::new(), Vec::new());
                 for d in NEIGHBOURS {
                     if let Some(nk) = shifted(*key, d, depth) {
                         if let Ok(si) = leaf_keys.binary_search(&nk) {
                             let r = leaves[si].1.clone();
-                            if self.params.single {
+                            if single_scale.is_some() {
                                 local.extend(&sp[r.clone()], &sf[r]);
                             } else {
                                 np.extend_from_slice(&sp[r.clone()]);
@@ -510,7 +515,7 @@ impl Fmm {
                     cheb.weights(xi.y, &mut sy);
                     cheb.weights(xi.z, &mut sz);
                     let acc = local_at(p, lb, &sx, &sy, &sz);
-                    let near_field = if self.params.single {
+                    let near_field = if single_scale.is_some() {
                         local.velocity(x, eps2)
                     } else {
                         near.velocity(x, 0..near.len(), eps2)

@@ -29,8 +29,41 @@ pub(crate) struct PointSoa {
     pub fx: Vec<f64>,
     pub fy: Vec<f64>,
     pub fz: Vec<f64>,
-    /// The forces rounded to f32, for [`PointSoa::velocity_single`].
-    pub f32: [Vec<f32>; 3],
+    /// The forces divided by `f32_scale` and rounded to f32, for
+    /// [`PointSoa::velocity_single`]; None where f32 cannot hold these points
+    /// ([`single_scale`]).
+    pub f32: Option<[Vec<f32>; 3]>,
+    pub f32_scale: f64,
+}
+
+/// The largest coordinate (μm) the f32 loops take: differences up to twice it square to
+/// well within f32's range (≈ 3.4·10³⁸).
+const SINGLE_MAX_COORDINATE: f64 = 1e12;
+
+/// The power of two by which forces are divided before they are rounded to f32, so that the
+/// largest is in [½, 1) and no term or block sum of the f32 loop can overflow, whatever the
+/// forces' size (a trial step of a blown-up state has forces of 10²⁸ fN: in f32 they
+/// overflowed to ∞ and NaN where the f64 sums stay finite and the step is rejected). None
+/// where a position or a force is not finite or a coordinate exceeds
+/// [`SINGLE_MAX_COORDINATE`]: such sums take the f64 loop.
+pub(crate) fn single_scale(points: &[DVec3], forces: &[DVec3]) -> Option<f64> {
+    let far = points
+        .iter()
+        .any(|p| !p.is_finite() || p.abs().max_element() > SINGLE_MAX_COORDINATE);
+    let fmax = forces
+        .iter()
+        .map(|f| f.abs().max_element())
+        .fold(
+            0.0f64,
+            |a, b| if b.is_nan() { f64::INFINITY } else { a.max(b) },
+        );
+    if far || !fmax.is_finite() {
+        return None;
+    }
+    if fmax == 0.0 {
+        return Some(1.0);
+    }
+    Some(2f64.powi(fmax.log2().floor() as i32 + 1))
 }
 
 /// Sources per block of [`PointSoa::velocity_single`]: within a block the lanes add in f32,
@@ -42,9 +75,11 @@ impl PointSoa {
     pub fn new(points: &[DVec3], forces: &[DVec3]) -> Self {
         assert_eq!(points.len(), forces.len(), "one force per point");
         let col = |v: &[DVec3], c: usize| v.iter().map(|p| p[c]).collect::<Vec<f64>>();
-        let single = |c: usize| forces.iter().map(|f| f[c] as f32).collect::<Vec<f32>>();
+        let scale = single_scale(points, forces);
+        let single = |c: usize, k: f64| forces.iter().map(|f| (f[c] / k) as f32).collect();
         PointSoa {
-            f32: [single(0), single(1), single(2)],
+            f32: scale.map(|k| [single(0, k), single(1, k), single(2, k)]),
+            f32_scale: scale.unwrap_or(1.0),
             x: col(points, 0),
             y: col(points, 1),
             z: col(points, 2),
@@ -77,7 +112,17 @@ impl PointSoa {
     /// module's doc): for sums asked only to a tolerance.
     #[inline]
     pub fn velocity_single(&self, x: DVec3, range: Range<usize>, eps2: f64) -> DVec3 {
-        assert!(range.end <= self.len() && self.f32.iter().all(|f| f.len() == self.len()));
+        let Some(f) = &self.f32 else {
+            return self.velocity(x, range, eps2);
+        };
+        if !x.is_finite() || x.abs().max_element() > SINGLE_MAX_COORDINATE {
+            return self.velocity(x, range, eps2);
+        }
+        assert!(range.end <= self.len() && f.iter().all(|f| f.len() == self.len()));
+        self.f32_scale * self.single_unscaled(x, range, eps2)
+    }
+
+    fn single_unscaled(&self, x: DVec3, range: Range<usize>, eps2: f64) -> DVec3 {
         #[cfg(target_arch = "x86_64")]
         {
             if has_avx512() {
@@ -107,7 +152,11 @@ impl PointSoa {
     }
 
     fn single_forces(&self) -> [&[f32]; 3] {
-        [&self.f32[0], &self.f32[1], &self.f32[2]]
+        let f = self
+            .f32
+            .as_ref()
+            .expect("f32 forces (checked by the caller)");
+        [&f[0], &f[1], &f[2]]
     }
 }
 
@@ -179,14 +228,19 @@ fn portable_single(
 pub(crate) struct LocalSoa {
     pub origin: DVec3,
     pub pos: [Vec<f32>; 3],
+    /// The forces divided by `scale` (a [`single_scale`] of every force that will be
+    /// added).
     pub f: [Vec<f32>; 3],
+    pub scale: f64,
 }
 
 impl LocalSoa {
-    /// Empty, about `origin`.
-    pub fn about(origin: DVec3) -> Self {
+    /// Empty, about `origin`, for forces divided by `scale` (from [`single_scale`] of
+    /// all the points and forces it will hold).
+    pub fn about(origin: DVec3, scale: f64) -> Self {
         LocalSoa {
             origin,
+            scale,
             ..Default::default()
         }
     }
@@ -202,14 +256,18 @@ impl LocalSoa {
             let r = *p - self.origin;
             for c in 0..3 {
                 self.pos[c].push(r[c] as f32);
-                self.f[c].push(f[c] as f32);
+                self.f[c].push((f[c] / self.scale) as f32);
             }
         }
     }
 
     /// Σ_j 8πμ S_ε(x − y_j) f_j over all points (the factor 1/(8πμ) left out), `eps2` = ε²,
-    /// the kernel in f32 (relative error ≈ 10⁻⁶).
+    /// the kernel in f32 (relative error ≈ 10⁻⁶); `x` within a few boxes of the origin.
     pub fn velocity(&self, x: DVec3, eps2: f64) -> DVec3 {
+        self.scale * self.unscaled(x, eps2)
+    }
+
+    fn unscaled(&self, x: DVec3, eps2: f64) -> DVec3 {
         let n = self.len();
         assert!(self.pos.iter().chain(&self.f).all(|v| v.len() == n));
         let r = x - self.origin;
@@ -783,56 +841,63 @@ mod tests {
     #[test]
     fn the_single_precision_loop_is_within_its_stated_error() {
         let n = 2 * SINGLE_BLOCK + 40;
-        let (p, f) = cloud(n, 11);
-        let s = PointSoa::new(&p, &f);
+        let (p, f1) = cloud(n, 11);
         let eps2 = 0.08f64.powi(2);
         let mut worst = 0.0f64;
-        for x in [DVec3::new(0.3, -0.2, 0.9), p[5], DVec3::new(20.0, 0.0, 0.0)] {
-            for a in [0, 1, 7] {
-                for len in [
-                    0,
-                    1,
-                    15,
-                    16,
-                    17,
-                    31,
-                    33,
-                    SINGLE_BLOCK,
-                    SINGLE_BLOCK + 3,
-                    n - 7,
-                ] {
-                    let r = a..a + len;
-                    let (plain, scale) = plain_sum(&p, &f, x, r.clone(), eps2);
-                    let d = |k: usize| {
-                        let v = x - p[k];
-                        [v.x as f32, v.y as f32, v.z as f32]
-                    };
-                    let mut local = LocalSoa::about(p[3] + DVec3::new(0.1, 0.0, -0.1));
-                    local.extend(&p[r.clone()], &f[r.clone()]);
-                    let t = (x - local.origin).as_vec3().to_array();
-                    let q = &local.pos;
-                    let dl = |k: usize| [t[0] - q[0][k], t[1] - q[1][k], t[2] - q[2][k]];
-                    let lf = [&local.f[0][..], &local.f[1][..], &local.f[2][..]];
-                    let mut paths = vec![
-                        s.velocity_single(x, r.clone(), eps2),
-                        portable_single(d, s.single_forces(), r.clone(), eps2),
-                        local.velocity(x, eps2),
-                        portable_single(dl, lf, 0..local.len(), eps2),
-                    ];
-                    #[cfg(target_arch = "x86_64")]
-                    if has_avx2_fma() {
-                        // SAFETY: the CPU has AVX2 and FMA; the ranges are in bounds.
-                        unsafe {
-                            let m = avx2::Mixed::new(x, [&s.x, &s.y, &s.z]);
-                            paths.push(avx2::single(&m, s.single_forces(), r.clone(), eps2));
-                            let l = avx2::Local::new(t, &local.pos);
-                            paths.push(avx2::single(&l, lf, 0..local.len(), eps2));
+        // forces of any size: a blown-up trial state's 10²⁸ fN must not overflow f32
+        for size in [1.0, 1e30, 1e-30] {
+            let f: Vec<DVec3> = f1.iter().map(|v| *v * size).collect();
+            let s = PointSoa::new(&p, &f);
+            for x in [DVec3::new(0.3, -0.2, 0.9), p[5], DVec3::new(20.0, 0.0, 0.0)] {
+                for a in [0, 1, 7] {
+                    for len in [
+                        0,
+                        1,
+                        15,
+                        16,
+                        17,
+                        31,
+                        33,
+                        SINGLE_BLOCK,
+                        SINGLE_BLOCK + 3,
+                        n - 7,
+                    ] {
+                        let r = a..a + len;
+                        let (plain, scale) = plain_sum(&p, &f, x, r.clone(), eps2);
+                        let d = |k: usize| {
+                            let v = x - p[k];
+                            [v.x as f32, v.y as f32, v.z as f32]
+                        };
+                        let k = single_scale(&p[r.clone()], &f[r.clone()]).expect("in range");
+                        let mut local = LocalSoa::about(p[3] + DVec3::new(0.1, 0.0, -0.1), k);
+                        local.extend(&p[r.clone()], &f[r.clone()]);
+                        let t = (x - local.origin).as_vec3().to_array();
+                        let q = &local.pos;
+                        let dl = |k: usize| [t[0] - q[0][k], t[1] - q[1][k], t[2] - q[2][k]];
+                        let lf = [&local.f[0][..], &local.f[1][..], &local.f[2][..]];
+                        let ks = s.f32_scale;
+                        let mut paths = vec![
+                            s.velocity_single(x, r.clone(), eps2),
+                            ks * portable_single(d, s.single_forces(), r.clone(), eps2),
+                            local.velocity(x, eps2),
+                            k * portable_single(dl, lf, 0..local.len(), eps2),
+                        ];
+                        #[cfg(target_arch = "x86_64")]
+                        if has_avx2_fma() {
+                            // SAFETY: the CPU has AVX2 and FMA; the ranges are in bounds.
+                            unsafe {
+                                let m = avx2::Mixed::new(x, [&s.x, &s.y, &s.z]);
+                                let v = avx2::single(&m, s.single_forces(), r.clone(), eps2);
+                                paths.push(ks * v);
+                                let l = avx2::Local::new(t, &local.pos);
+                                paths.push(k * avx2::single(&l, lf, 0..local.len(), eps2));
+                            }
                         }
-                    }
-                    for v in paths {
-                        let e = (v - plain).length() / scale;
-                        worst = worst.max(e);
-                        assert!(e <= 2e-6, "{a} {len}: {e:.2e}");
+                        for v in paths {
+                            let e = (v - plain).length() / scale;
+                            worst = worst.max(e);
+                            assert!(e <= 2e-6, "{size:e} {a} {len}: {e:.2e}");
+                        }
                     }
                 }
             }
@@ -840,5 +905,31 @@ mod tests {
         eprintln!("single precision: worst error {worst:.2e} of the terms' sizes");
         // the f32 path is really in use: its error is far above f64 rounding
         assert!(worst > 1e-12, "the single loop rounds like f32");
+    }
+
+    /// Points f32 cannot hold (beyond [`SINGLE_MAX_COORDINATE`], or not finite) take the
+    /// f64 loop: the same bits as `velocity`.
+    #[test]
+    fn points_out_of_f32_range_take_the_f64_loop() {
+        let (mut p, f) = cloud(40, 3);
+        p[7].x = 2e12;
+        let s = PointSoa::new(&p, &f);
+        let eps2 = 0.08f64.powi(2);
+        let x = DVec3::new(0.1, 0.2, 0.3);
+        assert!(s.f32.is_none());
+        assert_eq!(
+            s.velocity_single(x, 0..40, eps2),
+            s.velocity(x, 0..40, eps2)
+        );
+        let (p, f) = cloud(40, 3);
+        let s = PointSoa::new(&p, &f);
+        let far = DVec3::new(3e12, 0.0, 0.0);
+        assert_eq!(
+            s.velocity_single(far, 0..40, eps2),
+            s.velocity(far, 0..40, eps2)
+        );
+        assert_eq!(single_scale(&p, &[DVec3::splat(f64::NAN)]), None);
+        assert_eq!(single_scale(&p, &[DVec3::new(0.75, -3.0, 0.0)]), Some(4.0));
+        assert_eq!(single_scale(&p, &[]), Some(1.0));
     }
 }
