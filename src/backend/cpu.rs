@@ -136,10 +136,14 @@ impl Evaluator for CpuEvaluator {
                 return;
             }
         }
-        let soa = PointSoa::new(sources, forces);
-        let all = 0..soa.len();
         // an FMM evaluator's sums are asked only to its tolerance, its direct ones too
         let single = self.fmm.as_ref().is_some_and(|f| f.params.single);
+        let soa = if single {
+            PointSoa::new_single(sources, forces)
+        } else {
+            PointSoa::new(sources, forces)
+        };
+        let all = 0..soa.len();
         out.par_chunks_mut(self.params.chunk)
             .zip(targets.par_chunks(self.params.chunk))
             .for_each(|(o, t)| {

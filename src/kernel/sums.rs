@@ -30,8 +30,8 @@ pub(crate) struct PointSoa {
     pub fy: Vec<f64>,
     pub fz: Vec<f64>,
     /// The forces divided by `f32_scale` and rounded to f32, for
-    /// [`PointSoa::velocity_single`]; None where f32 cannot hold these points
-    /// ([`single_scale`]).
+    /// [`PointSoa::velocity_single`]; None unless made by [`PointSoa::new_single`] for points
+    /// f32 can hold ([`single_scale`]).
     pub f32: Option<[Vec<f32>; 3]>,
     pub f32_scale: f64,
 }
@@ -72,14 +72,13 @@ pub(crate) fn single_scale(points: &[DVec3], forces: &[DVec3]) -> Option<f64> {
 pub const SINGLE_BLOCK: usize = 512;
 
 impl PointSoa {
+    /// For [`PointSoa::velocity`] (f64); `velocity_single` on it takes the f64 loop too.
     pub fn new(points: &[DVec3], forces: &[DVec3]) -> Self {
         assert_eq!(points.len(), forces.len(), "one force per point");
         let col = |v: &[DVec3], c: usize| v.iter().map(|p| p[c]).collect::<Vec<f64>>();
-        let scale = single_scale(points, forces);
-        let single = |c: usize, k: f64| forces.iter().map(|f| (f[c] / k) as f32).collect();
         PointSoa {
-            f32: scale.map(|k| [single(0, k), single(1, k), single(2, k)]),
-            f32_scale: scale.unwrap_or(1.0),
+            f32: None,
+            f32_scale: 1.0,
             x: col(points, 0),
             y: col(points, 1),
             z: col(points, 2),
@@ -87,6 +86,18 @@ impl PointSoa {
             fy: col(forces, 1),
             fz: col(forces, 2),
         }
+    }
+
+    /// [`PointSoa::new`] with the scaled f32 forces of [`PointSoa::velocity_single`] (where
+    /// [`single_scale`] allows them).
+    pub fn new_single(points: &[DVec3], forces: &[DVec3]) -> Self {
+        let mut soa = PointSoa::new(points, forces);
+        if let Some(k) = single_scale(points, forces) {
+            let single = |c: usize| forces.iter().map(|f| (f[c] / k) as f32).collect();
+            soa.f32 = Some([single(0), single(1), single(2)]);
+            soa.f32_scale = k;
+        }
+        soa
     }
 
     pub fn len(&self) -> usize {
@@ -847,7 +858,7 @@ mod tests {
         // forces of any size: a blown-up trial state's 10²⁸ fN must not overflow f32
         for size in [1.0, 1e30, 1e-30] {
             let f: Vec<DVec3> = f1.iter().map(|v| *v * size).collect();
-            let s = PointSoa::new(&p, &f);
+            let s = PointSoa::new_single(&p, &f);
             for x in [DVec3::new(0.3, -0.2, 0.9), p[5], DVec3::new(20.0, 0.0, 0.0)] {
                 for a in [0, 1, 7] {
                     for len in [
@@ -913,7 +924,7 @@ mod tests {
     fn points_out_of_f32_range_take_the_f64_loop() {
         let (mut p, f) = cloud(40, 3);
         p[7].x = 2e12;
-        let s = PointSoa::new(&p, &f);
+        let s = PointSoa::new_single(&p, &f);
         let eps2 = 0.08f64.powi(2);
         let x = DVec3::new(0.1, 0.2, 0.3);
         assert!(s.f32.is_none());
@@ -922,7 +933,7 @@ mod tests {
             s.velocity(x, 0..40, eps2)
         );
         let (p, f) = cloud(40, 3);
-        let s = PointSoa::new(&p, &f);
+        let s = PointSoa::new_single(&p, &f);
         let far = DVec3::new(3e12, 0.0, 0.0);
         assert_eq!(
             s.velocity_single(far, 0..40, eps2),
