@@ -486,25 +486,13 @@ impl Fmm {
                 let c = tree.centre(depth, *key);
                 let lb = &lfull_parent[ti * n3..(ti + 1) * n3];
                 // the near field's sources gathered into one run (one long vector loop
-                // per target instead of 27 short ones): about the leaf's centre in f32
-                // for the f32 kernel, as they are otherwise
-                let mut local = LocalSoa::about(c, single_scale.unwrap_or(1.0));
-                let (mut np, mut nf) = (Vec::new(), Vec::new());
-                for d in NEIGHBOURS {
-                    if let Some(nk) = shifted(*key, d, depth) {
-                        if let Ok(si) = leaf_keys.binary_search(&nk) {
-                            let r = leaves[si].1.clone();
-                            if single_scale.is_some() {
-                                local.extend(&sp[r.clone()], &sf[r]);
-                            } else {
-                                np.extend_from_slice(&sp[r.clone()]);
-                                nf.extend_from_slice(&sf[r]);
-                            }
-                        }
-                    }
-                }
-                let near = PointSoa::new(&np, &nf);
-                let near_len = local.len() + near.len();
+                // per target instead of 27 short ones)
+                let ranges = NEIGHBOURS.iter().filter_map(|&d| {
+                    let nk = shifted(*key, d, depth)?;
+                    let si = leaf_keys.binary_search(&nk).ok()?;
+                    Some(leaves[si].1.clone())
+                });
+                let near = NearField::gather(c, single_scale, ranges, &sp, &sf);
                 let (mut sx, mut sy, mut sz) =
                     ([0.0; MAX_ORDER], [0.0; MAX_ORDER], [0.0; MAX_ORDER]);
                 let mut n = 0u64;
@@ -515,13 +503,8 @@ impl Fmm {
                     cheb.weights(xi.y, &mut sy);
                     cheb.weights(xi.z, &mut sz);
                     let acc = local_at(p, lb, &sx, &sy, &sz);
-                    let near_field = if single_scale.is_some() {
-                        local.velocity(x, eps2)
-                    } else {
-                        near.velocity(x, 0..near.len(), eps2)
-                    };
-                    *u = DVec3::from(acc) + near_field;
-                    n += near_len as u64;
+                    *u = DVec3::from(acc) + near.velocity(x, eps2);
+                    n += near.len() as u64;
                 }
                 n
             })
@@ -532,6 +515,55 @@ impl Fmm {
         lap(|s| &mut s.leaf_seconds);
         let ranks = ops.iter().flatten().map(|o| o.rank).collect();
         (near_pairs, far_pairs, ranks)
+    }
+}
+
+/// A leaf's near field: its 27 neighbours' sources in one run, about the leaf's centre in
+/// f32 for the f32 kernel (`scale`: their forces' [`sums::single_scale`]), in f64 otherwise.
+enum NearField {
+    Single(LocalSoa),
+    Double(PointSoa),
+}
+
+impl NearField {
+    fn gather(
+        centre: DVec3,
+        scale: Option<f64>,
+        ranges: impl Iterator<Item = std::ops::Range<usize>>,
+        points: &[DVec3],
+        forces: &[DVec3],
+    ) -> NearField {
+        match scale {
+            Some(k) => {
+                let mut local = LocalSoa::about(centre, k);
+                for r in ranges {
+                    local.extend(&points[r.clone()], &forces[r]);
+                }
+                NearField::Single(local)
+            }
+            None => {
+                let (mut np, mut nf) = (Vec::new(), Vec::new());
+                for r in ranges {
+                    np.extend_from_slice(&points[r.clone()]);
+                    nf.extend_from_slice(&forces[r]);
+                }
+                NearField::Double(PointSoa::new(&np, &nf))
+            }
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            NearField::Single(l) => l.len(),
+            NearField::Double(d) => d.len(),
+        }
+    }
+
+    fn velocity(&self, x: DVec3, eps2: f64) -> DVec3 {
+        match self {
+            NearField::Single(l) => l.velocity(x, eps2),
+            NearField::Double(d) => d.velocity(x, 0..d.len(), eps2),
+        }
     }
 }
 
