@@ -4,6 +4,7 @@
 //! ```text
 //! cargo run --release --example contact_probe -- RUN_DIR radial NODES [STEP_UM]
 //! cargo run --release --example contact_probe -- RUN_DIR turn NODES [POINTS]
+//! cargo run --release --example contact_probe -- RUN_DIR graded NODES H_MIN,...
 //! ```
 //!
 //! `radial`: for each node, λ = −∂ṙ/∂r, the rate at which its radial velocity relative to the
@@ -16,6 +17,14 @@
 //! θ_F moved by φ), everything else held: for the sphere the model means, only the
 //! flagellum's low harmonics in φ would show; the body mesh's elements add high ones.
 //!
+//! `graded`: for each node, its velocity relative to the body (radial ṙ and the tangential
+//! part) and the body's, with the checkpoint's config as it is (the reference, e.g.
+//! body_flow = "sphere"), and then with `network.contact.body_flow = "mesh"` and a body mesh
+//! graded under that node (`mesh::sphere::graded`: spacing h_min within 0.1 μm of the
+//! node's foot, growing by 0.25 per μm to 0.11 μm; `fine=`, `growth=`, `h_max=` change
+//! these), for each H_MIN: a locally resolved BEM against the images, in the whole model.
+//! The other nodes near the body (listed) sit on the coarser part of the graded mesh.
+//!
 //! NODES is a comma-separated list of node numbers (from 0, as in steps.csv). Further
 //! arguments `KEY=VALUE` change the checkpoint's config before the state is evaluated (a TOML
 //! value at a dotted key, e.g. `mesh.body_vertices=454`: the same state with a finer body mesh);
@@ -25,14 +34,18 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use glam::DVec3;
 use swimnet::config::{Config, LoadedConfig};
+use swimnet::mesh::gmsh::write_msh22;
+use swimnet::mesh::sphere::{graded, Grading};
 use swimnet::ode::Rhs;
 use swimnet::ode::STABILITY_BOUNDARY;
 use swimnet::output::RunDir;
 use swimnet::sweep::grid::set_path;
 
 const USAGE: &str = "usage: contact_probe RUN_DIR radial NODES [STEP_UM] [KEY=VALUE ...] | \
-                     RUN_DIR turn NODES [POINTS] [KEY=VALUE ...]";
+                     RUN_DIR turn NODES [POINTS] [KEY=VALUE ...] | \
+                     RUN_DIR graded NODES H_MIN,... [fine=F] [growth=G] [h_max=H] [KEY=VALUE ...]";
 
 /// The config text with `KEY=VALUE` set (a dotted key, a TOML value).
 fn with_setting(text: &str, setting: &str) -> Result<String, String> {
@@ -61,6 +74,28 @@ fn probe() -> Result<(), String> {
     let all: Vec<String> = std::env::args().skip(1).collect();
     let (settings, args): (Vec<String>, Vec<String>) =
         all.into_iter().partition(|a| a.contains('='));
+    let mut grading = Grading {
+        h_min: 0.0,
+        fine_radius: 0.1,
+        growth: 0.25,
+        h_max: 0.11,
+    };
+    let mut settings_for_config = Vec::new();
+    for a in settings {
+        let length = |v: &str| {
+            v.parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x >= 0.0)
+                .ok_or(format!("{a:?}: expected a length in μm ≥ 0"))
+        };
+        match a.split_once('=') {
+            Some(("fine", v)) => grading.fine_radius = length(v)?,
+            Some(("growth", v)) => grading.growth = length(v)?,
+            Some(("h_max", v)) => grading.h_max = length(v)?,
+            _ => settings_for_config.push(a),
+        }
+    }
+    let settings = settings_for_config;
     if args.len() < 3 || args.len() > 4 {
         return Err(USAGE.into());
     }
@@ -83,9 +118,13 @@ fn probe() -> Result<(), String> {
         text = with_setting(&text, setting)?;
     }
     let config = Config::from_toml(&text, &source).map_err(|e| e.to_string())?;
+    let base_flow = format!(
+        "as configured (body_flow {:?}, {} body vertices)",
+        config.network.contact.body_flow, config.mesh.body_vertices
+    );
     let cfg = LoadedConfig {
         config,
-        source,
+        source: source.clone(),
         dir: dir.clone(),
     };
     let mut sim = swimnet::setup::simulation(cfg, run.reference()).map_err(|e| e.to_string())?;
@@ -183,7 +222,107 @@ fn probe() -> Result<(), String> {
                 writeln!(out, ",{:.12e},{:.12e},{:.12e}", u.x, u.y, u.z).map_err(io)?;
             }
         }
-        other => return Err(format!("mode {other:?}: expected radial or turn\n{USAGE}")),
+        "graded" => {
+            let h_mins = extra
+                .ok_or(format!("graded needs H_MIN values\n{USAGE}"))?
+                .split(',')
+                .map(|v| {
+                    v.trim()
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|x| *x > 0.0)
+                        .ok_or(format!("H_MIN = {v:?}: expected a positive length in μm"))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let rf = state.swimmer_frame();
+            writeln!(out, "t = {} s, R_S = {r_s} μm, δ = {delta:.5} μm", ck.t).map_err(io)?;
+            let near: Vec<usize> = (0..layout.nodes)
+                .filter(|&k| (state.node(k) - x).length() - r_s < 2.0 * delta)
+                .collect();
+            for &k in &near {
+                let gap = (state.node(k) - x).length() - r_s;
+                writeln!(
+                    out,
+                    "node {k} near the body: gap {gap:.4e} μm ({:.3} δ)",
+                    gap / delta
+                )
+                .map_err(io)?;
+            }
+            writeln!(
+                out,
+                "node,body,vertices,gap_um,rdot_um_s,tangential_um_s,u_x,u_y,u_z,U_x,U_y,U_z"
+            )
+            .map_err(io)?;
+            let tmp = std::env::temp_dir().join(format!("contact_probe_{}", std::process::id()));
+            std::fs::create_dir_all(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+            for &k in &nodes {
+                let p = state.node(k) - x;
+                let n = p / p.length();
+                let row = |out: &mut dyn Write, label: &str, vertices: usize, dy: &[f64]| {
+                    let u = layout.view(dy);
+                    let rel = u.node(k) - u.centre();
+                    let rdot = rel.dot(n);
+                    let big = u.centre();
+                    writeln!(
+                        out,
+                        "{k},{label},{vertices},{:.6e},{rdot:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}",
+                        p.length() - r_s,
+                        (rel - n * rdot).length(),
+                        rel.x,
+                        rel.y,
+                        rel.z,
+                        big.x,
+                        big.y,
+                        big.z
+                    )
+                };
+                sim.dynamics
+                    .eval(ck.t, &ck.y, &mut dy)
+                    .map_err(|e| e.to_string())?;
+                row(&mut out, &base_flow, 0, &dy).map_err(io)?;
+                // The node's foot in the swimmer frame (the meshes' coordinates).
+                let foot = rf.transpose() * n;
+                for &h_min in &h_mins {
+                    let mesh = graded(r_s, DVec3::ZERO, foot, Grading { h_min, ..grading })
+                        .map_err(|e| e.to_string())?;
+                    let vertices = (mesh.nodes.len() + 6) / 4;
+                    let file = tmp.join(format!("body_{k}_{h_min}.msh"));
+                    write_msh22(&mesh, &file).map_err(|e| e.to_string())?;
+                    let mut t = with_setting(&text, "network.contact.body_flow=\"mesh\"")?;
+                    t = with_setting(
+                        &t,
+                        &format!("mesh.body_file={:?}", file.display().to_string()),
+                    )?;
+                    let config = Config::from_toml(&t, &source).map_err(|e| e.to_string())?;
+                    let cfg = LoadedConfig {
+                        config,
+                        source: source.clone(),
+                        dir: dir.clone(),
+                    };
+                    let mut g = swimnet::setup::simulation(cfg, None).map_err(|e| e.to_string())?;
+                    g.dynamics.network.links.intact = ck.intact.clone();
+                    let mut dg = vec![0.0; ck.y.len()];
+                    g.dynamics
+                        .eval(ck.t, &ck.y, &mut dg)
+                        .map_err(|e| e.to_string())?;
+                    row(
+                        &mut out,
+                        &format!("mesh graded h_min {h_min}"),
+                        vertices,
+                        &dg,
+                    )
+                    .map_err(io)?;
+                    out.flush().map_err(io)?;
+                    let _ = std::fs::remove_file(&file);
+                }
+            }
+            let _ = std::fs::remove_dir(&tmp);
+        }
+        other => {
+            return Err(format!(
+                "mode {other:?}: expected radial, turn or graded\n{USAGE}"
+            ))
+        }
     }
     out.flush().map_err(io)
 }

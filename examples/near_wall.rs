@@ -4,6 +4,7 @@
 //!
 //! ```text
 //! cargo run --release --example near_wall -- [VERTICES,...]      (default 115,230,454,700,1000)
+//! cargo run --release --example near_wall -- graded H_MIN,... [FINE_RADIUS GROWTH H_MAX]
 //! ```
 //!
 //! T1: the exact traction of a translating / rotating sphere through the single layer;
@@ -12,6 +13,13 @@
 //! T3: a network node (ε_N) pushed normally / tangentially at gaps 0.002–0.16 μm over the
 //! same sites: its self-mobility against the exact reflection, the sphere's force and torque,
 //! and the ripple of the normal mobility as the mesh turns under the node.
+//!
+//! `graded`: T3 by meshes graded under the node (`mesh::sphere::graded`, the focus at 60° from
+//! the axis; vertex spacing h_min within `fine` μm of it, growing by `growth` per μm to
+//! `h_max`; defaults 0.1, 0.25, 0.11), for each body blob ε_S of `eps_s` (default the
+//! model's 4·10⁻⁵ μm): a locally refined BEM, a reference for T3 independent of the
+//! reflection. Sites: the three of the element nearest the focus, and 24 points on a
+//! circle of radius FINE_RADIUS / 2 about it (the ripple as the node moves over the fine mesh).
 
 use std::process::ExitCode;
 use std::time::Instant;
@@ -23,6 +31,7 @@ use swimnet::bem::near_wall::{
 };
 use swimnet::bem::rigid::resistance_matrix;
 use swimnet::bem::sphere_reflection::SphereReflection;
+use swimnet::mesh::sphere::{graded, Grading};
 use swimnet::quadrature::QuadParams;
 
 const RS: f64 = 0.6204;
@@ -33,7 +42,19 @@ const HEIGHTS: [f64; 5] = [0.001, 0.003, 0.01, 0.03, 0.1];
 const GAPS: [f64; 9] = [0.002, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32, 0.64];
 
 fn main() -> ExitCode {
-    let arg = std::env::args().nth(1);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("graded") {
+        return match graded_args(&args[1..])
+            .and_then(|(h, g, eps)| graded_report(&h, g, &eps).map_err(|e| e.to_string()))
+        {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("near_wall: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
+    let arg = args.first().cloned();
     let vertices: Vec<usize> = match arg.as_deref() {
         None => vec![115, 230, 454, 700, 1000],
         Some(s) => match s.split(',').map(|v| v.trim().parse()).collect() {
@@ -192,6 +213,122 @@ fn report(vertices: &[usize]) -> swimnet::error::Result<()> {
     println!("\n### T3: ripple of M_n as the mesh turns under the node (96 angles)\n");
     println!("| vertices | gap μm | peak to peak / mean | mean against exact |");
     println!("|---|---|---|---|");
+    print!("{ripple}");
+    Ok(())
+}
+
+fn graded_args(args: &[String]) -> Result<(Vec<f64>, Grading, Vec<f64>), String> {
+    let usage = "usage: near_wall graded H_MIN,... [fine=FINE_RADIUS] [growth=GROWTH] \
+                 [h_max=H_MAX] [eps_s=EPS_S,...] (lengths in μm)";
+    let num = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .ok_or_else(|| format!("{s:?}: expected a number ≥ 0\n{usage}"))
+    };
+    let list = |s: &str| s.split(',').map(num).collect::<Result<Vec<_>, _>>();
+    let (first, rest) = args.split_first().ok_or(usage)?;
+    let h = list(first)?;
+    let mut g = Grading {
+        h_min: 0.0,
+        fine_radius: 0.1,
+        growth: 0.25,
+        h_max: 0.11,
+    };
+    let mut eps = vec![EPS_S];
+    for a in rest {
+        match a.split_once('=') {
+            Some(("fine", v)) => g.fine_radius = num(v)?,
+            Some(("growth", v)) => g.growth = num(v)?,
+            Some(("h_max", v)) => g.h_max = num(v)?,
+            Some(("eps_s", v)) => eps = list(v)?,
+            _ => return Err(format!("{a:?}: not an option\n{usage}")),
+        }
+    }
+    Ok((h, g, eps))
+}
+
+fn graded_report(h_mins: &[f64], base: Grading, eps_s: &[f64]) -> swimnet::error::Result<()> {
+    let eval = CpuEvaluator::default();
+    let quad = QuadParams::default();
+    let refl = SphereReflection::new(RS, EPS_N, MU)?;
+    let focus = DVec3::new(0.5, 0.75f64.sqrt(), 0.0);
+    let side = focus.cross(DVec3::Z).normalize();
+    let up = side.cross(focus);
+    let mut t3 = String::new();
+    let mut ripple = String::new();
+    for (&h_min, &eps) in h_mins
+        .iter()
+        .flat_map(|h| eps_s.iter().map(move |e| (h, e)))
+    {
+        let g = Grading { h_min, ..base };
+        let t0 = Instant::now();
+        let mesh = graded(RS, DVec3::ZERO, focus, g)?;
+        let vertices = (mesh.nodes.len() + 6) / 4;
+        let s = FixedSphere::from_mesh(mesh, RS, eps, MU, quad, &eval)?;
+        let setup = t0.elapsed().as_secs_f64();
+        let label = format!("{h_min} ({vertices}) | {eps:e}");
+        for &gap in &GAPS[..7] {
+            let (mut wn, mut wt, mut wf, mut wq) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+            let mut exact = (0.0, 0.0);
+            for site in Site::ALL {
+                let (n, t) = s.site(site, focus);
+                let y = n * (RS + gap);
+                let (un, fn_, _) = s.pressed_node(&eval, y, n, EPS_N)?;
+                let (ut, _, tt) = s.pressed_node(&eval, y, t, EPS_N)?;
+                let (xn, xfn, _) = pressed_node_exact(&refl, y, n)?;
+                let (xt, _, xtt) = pressed_node_exact(&refl, y, t)?;
+                exact = (xn.dot(n), xt.dot(t));
+                wn = wn.max((un.dot(n) / exact.0 - 1.0).abs());
+                wt = wt.max((ut.dot(t) / exact.1 - 1.0).abs());
+                wf = wf.max((fn_ - xfn).length() / xfn.length());
+                wq = wq.max((tt - xtt).length() / xtt.length());
+            }
+            t3 += &format!(
+                "| {label} | {gap} | {:.4e} | {wn:.1e} | {:.4e} | {wt:.1e} | {wf:.1e} | {wq:.1e} |\n",
+                exact.0, exact.1
+            );
+        }
+        for gap in [0.005, 0.02] {
+            let mut m = Vec::new();
+            let mut worst = 0.0f64;
+            for k in 0..24 {
+                let a = std::f64::consts::TAU * k as f64 / 24.0;
+                let n = (focus + (side * a.cos() + up * a.sin()) * (0.5 * g.fine_radius / RS))
+                    .normalize();
+                let y = n * (RS + gap);
+                let got = s.pressed_node(&eval, y, n, EPS_N)?.0.dot(n);
+                let exact = pressed_node_exact(&refl, y, n)?.0.dot(n);
+                worst = worst.max((got / exact - 1.0).abs());
+                m.push(got);
+            }
+            let mean = m.iter().sum::<f64>() / m.len() as f64;
+            let (lo, hi) = m
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+            ripple += &format!(
+                "| {label} | {gap} | {:.2} % | {:.1e} |\n",
+                100.0 * (hi - lo) / mean,
+                worst
+            );
+        }
+        eprintln!(
+            "h_min {h_min}, ε_S {eps:e}: {vertices} vertices ({} nodes), set-up {setup:.1} s, all {:.1} s",
+            s.nodes().len(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    println!(
+        "### T3 by graded meshes (fine radius {} μm, growth {}, h_max {} μm): errors against the reflection, worst of the three sites\n",
+        base.fine_radius, base.growth, base.h_max
+    );
+    println!("| h_min μm (vertices) | ε_S μm | gap μm | M_n exact | M_n error | M_t exact | M_t error | force error | torque error |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    print!("{t3}");
+    println!("\n### T3 by graded meshes: M_n as the node moves over the fine mesh (24 points, radius fine_radius / 2)\n");
+    println!("| h_min μm (vertices) | ε_S μm | gap μm | peak to peak / mean | worst error |");
+    println!("|---|---|---|---|---|");
     print!("{ripple}");
     Ok(())
 }

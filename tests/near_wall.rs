@@ -14,6 +14,7 @@ use swimnet::bem::near_wall::{
     pressed_node_exact, rotating_flow, translating_flow, FixedSphere, Site,
 };
 use swimnet::bem::sphere_reflection::SphereReflection;
+use swimnet::mesh::sphere::{graded, Grading};
 use swimnet::quadrature::QuadParams;
 
 const RS: f64 = 0.6204;
@@ -172,4 +173,62 @@ fn t3_near_contact_the_mesh_error_falls_with_refinement() {
             "gap {gap}: normal {n1:e} → {n4:e}, tangential {t1:e} → {t4:e}, force {f1:e} → {f4:e}"
         );
     }
+}
+
+/// T3's worst errors (normal, tangential) over the three sites of the element nearest the
+/// focus of a mesh graded under it, at each gap.
+fn t3_graded(h_min: f64, eps_s: f64, gaps: &[f64]) -> Vec<(f64, f64)> {
+    let eval = CpuEvaluator::default();
+    let g = Grading {
+        h_min,
+        fine_radius: 0.1,
+        growth: 0.25,
+        h_max: 0.11,
+    };
+    let mesh = graded(RS, DVec3::ZERO, near(), g).unwrap();
+    let s = FixedSphere::from_mesh(mesh, RS, eps_s, MU, QuadParams::default(), &eval).unwrap();
+    let refl = SphereReflection::new(RS, EPS_N, MU).unwrap();
+    gaps.iter()
+        .map(|&gap| {
+            let mut worst = (0.0f64, 0.0f64);
+            for site in Site::ALL {
+                let (n, t) = s.site(site, near());
+                let y = n * (RS + gap);
+                let un = s.pressed_node(&eval, y, n, EPS_N).unwrap().0;
+                let ut = s.pressed_node(&eval, y, t, EPS_N).unwrap().0;
+                let xn = pressed_node_exact(&refl, y, n).unwrap().0;
+                let xt = pressed_node_exact(&refl, y, t).unwrap().0;
+                worst.0 = worst.0.max((un.dot(n) / xn.dot(n) - 1.0).abs());
+                worst.1 = worst.1.max((ut.dot(t) / xt.dot(t) - 1.0).abs());
+            }
+            worst
+        })
+        .collect()
+}
+
+#[test]
+fn t3_a_mesh_graded_under_the_node_meets_the_reflection_at_contact() {
+    // Two independent computations of a pressed node's self-mobility: the BEM on a mesh
+    // graded to 0.02 μm under the node (634 vertices) with a body blob ε_S = 2.5·10⁻⁶ μm,
+    // and Lamb's reflection (the singular no-slip sphere). Measured (docs/results.md, "A
+    // body mesh graded under the node"): M_n 2.3e-2 / 6.1e-3 / 1.3e-3 / 2.3e-4 at gaps
+    // 0.002 / 0.005 / 0.01 / 0.02 μm, M_t ≤ 3.8e-4.
+    let gaps = [0.002, 0.005, 0.01, 0.02];
+    let fine = t3_graded(0.02, 2.5e-6, &gaps);
+    for (&gap, (&(n, t), bound)) in gaps.iter().zip(fine.iter().zip([4e-2, 1.2e-2, 3e-3, 5e-4])) {
+        assert!(
+            n < bound && t < 1e-3,
+            "gap {gap}: normal {n:e}, tangential {t:e}"
+        );
+    }
+    // The model's own blob (ε_S = 4·10⁻⁵ μm) on the same mesh: what is left at 0.005 μm is
+    // the body's regularization, not the mesh (measured 5.1e-2: the regularized single layer
+    // lets a pressed node move ≈ 5 % more than the singular one).
+    let model = t3_graded(0.02, EPS_S, &[0.005]);
+    assert!(
+        model[0].0 > 5.0 * fine[1].0 && model[0].0 < 0.1,
+        "ε_S = {EPS_S}: {:e} against {:e} at 2.5e-6",
+        model[0].0,
+        fine[1].0
+    );
 }

@@ -21,7 +21,7 @@ use crate::backend::{Evaluator, Targets};
 use crate::error::{Error, Result};
 use crate::kernel::cortez2005::{apply, prefactor};
 use crate::mesh::sphere::sphere;
-use crate::mesh::NodalWeights;
+use crate::mesh::{Mesh, NodalWeights};
 use crate::quadrature::QuadParams;
 
 /// Where over the mesh a target sits.
@@ -83,6 +83,29 @@ impl FixedSphere {
         eval: &dyn Evaluator,
     ) -> Result<Self> {
         let mesh = sphere(radius, vertices, DVec3::ZERO)?;
+        Self::from_mesh(mesh, radius, epsilon, viscosity, quad, eval)
+    }
+
+    /// The same for a given mesh of the sphere of radius `radius` about the origin (e.g. one
+    /// graded under a node, `mesh::sphere::graded`).
+    pub fn from_mesh(
+        mesh: Mesh,
+        radius: f64,
+        epsilon: f64,
+        viscosity: f64,
+        quad: QuadParams,
+        eval: &dyn Evaluator,
+    ) -> Result<Self> {
+        if let Some(x) = mesh
+            .nodes
+            .iter()
+            .find(|x| (x.length() - radius).abs() > 1e-9 * radius)
+        {
+            return Err(Error::mesh(
+                "fixed sphere",
+                format!("node {x} is not on the sphere of radius {radius} μm about the origin"),
+            ));
+        }
         let weights = mesh.nodal_weights();
         let surface = Surface::new(mesh, quad);
         let n = 3 * surface.mesh.nodes.len();
@@ -95,7 +118,9 @@ impl FixedSphere {
             &mut buf,
             n,
         );
-        let lu = super::rigid::to_mat(&buf, n, n, n).partial_piv_lu();
+        let a = super::rigid::to_mat(&buf, n, n, n);
+        drop(buf);
+        let lu = a.partial_piv_lu();
         Ok(FixedSphere {
             surface,
             weights,

@@ -50,6 +50,102 @@ pub fn sphere(radius: f64, vertices: usize, centre: DVec3) -> Result<Mesh> {
     Ok(m.mapped(|p| centre + p * radius))
 }
 
+/// How a graded sphere's vertex spacing grows with the geodesic distance d (μm) from its
+/// focus: h(d) = min(h_max, h_min + growth · max(0, d − fine_radius)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grading {
+    pub h_min: f64,
+    pub fine_radius: f64,
+    pub growth: f64,
+    pub h_max: f64,
+}
+
+impl Grading {
+    pub fn spacing(&self, d: f64) -> f64 {
+        (self.h_min + self.growth * (d - self.fine_radius).max(0.0)).min(self.h_max)
+    }
+}
+
+/// A sphere of radius `radius` centred at `centre`, meshed finely about the direction
+/// `focus` and coarsely elsewhere (a reference for a node pressed on the body,
+/// docs/results.md "Near the body"): a vertex at the focus, then rings of vertices about it at
+/// geodesic distances d_k (d_{k+1} = d_k + h(d_k)), each with round(2π R sin(d_k/R) / h(d_k))
+/// vertices (at least 6), turned by the golden angle from ring to ring, and a vertex at the
+/// antipode; triangulated by the convex hull as `sphere` is.
+pub fn graded(radius: f64, centre: DVec3, focus: DVec3, g: Grading) -> Result<Mesh> {
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(Error::invalid(
+            "sphere radius",
+            format!("{radius}: expected a positive length in μm"),
+        ));
+    }
+    if !(focus.is_finite() && focus.length() > 0.0) {
+        return Err(Error::invalid(
+            "graded sphere focus",
+            format!("{focus}: expected a non-zero direction"),
+        ));
+    }
+    let ok = |v: f64| v.is_finite() && v > 0.0;
+    if !(ok(g.h_min) && g.h_max >= g.h_min && g.fine_radius >= 0.0 && g.growth >= 0.0)
+        || g.h_max > radius
+    {
+        return Err(Error::invalid(
+            "graded sphere spacing",
+            format!(
+                "{g:?}: expected 0 < h_min ≤ h_max ≤ the radius {radius} μm, \
+                 fine_radius ≥ 0 and growth ≥ 0"
+            ),
+        ));
+    }
+    if (std::f64::consts::PI * radius / g.h_min) > 2.0e3 {
+        return Err(Error::invalid(
+            "graded sphere spacing",
+            format!(
+                "h_min = {} μm: more than 2 000 rings on a sphere of radius {radius} μm",
+                g.h_min
+            ),
+        ));
+    }
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let half = std::f64::consts::PI * radius;
+    // Unit vectors in a frame whose pole is +z.
+    let mut unit = vec![DVec3::Z];
+    let mut d = g.spacing(0.0);
+    let mut ring = 0usize;
+    while half - d > 0.5 * g.spacing(d) {
+        let h = g.spacing(d);
+        let polar = d / radius;
+        let count = ((std::f64::consts::TAU * radius * polar.sin() / h).round() as usize).max(6);
+        let offset = golden * ring as f64;
+        for j in 0..count {
+            let phi = offset + std::f64::consts::TAU * j as f64 / count as f64;
+            unit.push(DVec3::new(
+                polar.sin() * phi.cos(),
+                polar.sin() * phi.sin(),
+                polar.cos(),
+            ));
+        }
+        ring += 1;
+        d += h;
+    }
+    unit.push(-DVec3::Z);
+    let to_focus = glam::DQuat::from_rotation_arc(DVec3::Z, focus.normalize());
+    let unit: Vec<DVec3> = unit.into_iter().map(|p| to_focus * p).collect();
+    let tris = convex_hull(&unit).ok_or_else(|| {
+        Error::mesh(
+            "graded sphere generator",
+            format!("could not triangulate {} points", unit.len()),
+        )
+    })?;
+    let t2 = tris.clone();
+    let u2 = unit.clone();
+    let m = quadratic_from_triangles(unit, &tris, |e, k| {
+        let (a, b) = (t2[e][k], t2[e][(k + 1) % 3]);
+        (u2[a] + u2[b]).normalize()
+    });
+    Ok(m.mapped(|p| centre + p * radius))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -62,5 +158,50 @@ mod tests {
             assert_eq!(m.nodes.len(), 4 * v - 6);
             m.validate("test").unwrap();
         }
+    }
+
+    #[test]
+    fn graded_spacing_follows_its_law() {
+        let g = Grading {
+            h_min: 0.02,
+            fine_radius: 0.1,
+            growth: 0.3,
+            h_max: 0.11,
+        };
+        let focus = DVec3::new(0.5, 0.75f64.sqrt(), 0.0);
+        let m = graded(0.62, DVec3::ZERO, focus, g).unwrap();
+        m.validate("test").unwrap();
+        let v = (m.nodes.len() + 6) / 4;
+        assert_eq!(m.elements.len(), 2 * v - 4);
+        // Every element's longest edge against the law at its centre: within a factor ≈ 1.6
+        // (Delaunay triangles between rings of different counts), never a sliver.
+        for e in 0..m.elements.len() {
+            let el = m.elements[e];
+            let x = [m.nodes[el[0]], m.nodes[el[1]], m.nodes[el[2]]];
+            let c = (x[0] + x[1] + x[2]) / 3.0;
+            let d = 0.62 * c.normalize().dot(focus).clamp(-1.0, 1.0).acos();
+            let edges = [
+                (x[0] - x[1]).length(),
+                (x[1] - x[2]).length(),
+                (x[2] - x[0]).length(),
+            ];
+            let longest = edges.iter().cloned().fold(0.0, f64::max);
+            let shortest = edges.iter().cloned().fold(f64::MAX, f64::min);
+            let h = g.spacing(d);
+            assert!(
+                longest < 1.7 * h && longest > 0.6 * h,
+                "element {e}: {longest} against {h} at d = {d}"
+            );
+            assert!(shortest > 0.3 * longest, "element {e}: edges {edges:?}");
+        }
+        // The finest vertex spacing is at the focus.
+        let nearest = m
+            .nodes
+            .iter()
+            .map(|p| (*p / 0.62 - focus).length() * 0.62)
+            .fold(f64::MAX, f64::min);
+        assert!(nearest < 1e-9, "a vertex at the focus: {nearest}");
+        assert!(graded(0.62, DVec3::ZERO, DVec3::ZERO, g).is_err());
+        assert!(graded(0.62, DVec3::ZERO, focus, Grading { h_min: 0.0, ..g }).is_err());
     }
 }

@@ -116,6 +116,12 @@ impl<'a> State<'a> {
         )
     }
 
+    /// R_F, the rotation from the swimmer frame (the meshes' coordinates) to the lab: a
+    /// swimmer node p of the meshes is at X + R_F p.
+    pub fn swimmer_frame(&self) -> DMat3 {
+        self.orientations().1
+    }
+
     /// θ_F, the flagellar phase relative to the body (rad).
     pub fn phase(&self) -> f64 {
         self.y[PHASE]
