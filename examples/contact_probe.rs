@@ -19,8 +19,8 @@
 //!
 //! `graded`: for each node, its velocity relative to the body (radial ṙ and the tangential
 //! part) and the body's, with the checkpoint's config as it is (the reference, e.g.
-//! body_flow = "sphere"), and then with `network.contact.body_flow = "mesh"` and a body mesh
-//! graded under that node (`mesh::sphere::graded`: spacing h_min within 0.1 μm of the
+//! body_flow = "sphere"), and then with a body mesh graded under that node, with
+//! `network.contact.body_flow = "mesh"` and with "sphere" (`mesh::sphere::graded`: spacing h_min within 0.1 μm of the
 //! node's foot, growing by 0.25 per μm to 0.11 μm; `fine=`, `growth=`, `h_max=` change
 //! these), for each H_MIN: a locally resolved BEM against the images, in the whole model.
 //! The other nodes near the body (listed) sit on the coarser part of the graded mesh.
@@ -288,31 +288,30 @@ fn probe() -> Result<(), String> {
                     let vertices = (mesh.nodes.len() + 6) / 4;
                     let file = tmp.join(format!("body_{k}_{h_min}.msh"));
                     write_msh22(&mesh, &file).map_err(|e| e.to_string())?;
-                    let mut t = with_setting(&text, "network.contact.body_flow=\"mesh\"")?;
-                    t = with_setting(
-                        &t,
-                        &format!("mesh.body_file={:?}", file.display().to_string()),
-                    )?;
-                    let config = Config::from_toml(&t, &source).map_err(|e| e.to_string())?;
-                    let cfg = LoadedConfig {
-                        config,
-                        source: source.clone(),
-                        dir: dir.clone(),
-                    };
-                    let mut g = swimnet::setup::simulation(cfg, None).map_err(|e| e.to_string())?;
-                    g.dynamics.network.links.intact = ck.intact.clone();
-                    let mut dg = vec![0.0; ck.y.len()];
-                    g.dynamics
-                        .eval(ck.t, &ck.y, &mut dg)
-                        .map_err(|e| e.to_string())?;
-                    row(
-                        &mut out,
-                        &format!("mesh graded h_min {h_min}"),
-                        vertices,
-                        &dg,
-                    )
-                    .map_err(io)?;
-                    out.flush().map_err(io)?;
+                    for flow in ["mesh", "sphere"] {
+                        let mut t =
+                            with_setting(&text, &format!("network.contact.body_flow={flow:?}"))?;
+                        t = with_setting(
+                            &t,
+                            &format!("mesh.body_file={:?}", file.display().to_string()),
+                        )?;
+                        let config = Config::from_toml(&t, &source).map_err(|e| e.to_string())?;
+                        let cfg = LoadedConfig {
+                            config,
+                            source: source.clone(),
+                            dir: dir.clone(),
+                        };
+                        let mut g =
+                            swimnet::setup::simulation(cfg, None).map_err(|e| e.to_string())?;
+                        g.dynamics.network.links.intact = ck.intact.clone();
+                        let mut dg = vec![0.0; ck.y.len()];
+                        g.dynamics
+                            .eval(ck.t, &ck.y, &mut dg)
+                            .map_err(|e| e.to_string())?;
+                        let label = format!("{flow} graded h_min {h_min}");
+                        row(&mut out, &label, vertices, &dg).map_err(io)?;
+                        out.flush().map_err(io)?;
+                    }
                     let _ = std::fs::remove_file(&file);
                 }
             }

@@ -44,9 +44,9 @@ const GAPS: [f64; 9] = [0.002, 0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32, 0.64];
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.first().map(String::as_str) == Some("graded") {
-        return match graded_args(&args[1..])
-            .and_then(|(h, g, eps)| graded_report(&h, g, &eps).map_err(|e| e.to_string()))
-        {
+        return match graded_args(&args[1..]).and_then(|(h, g, eps, gaps)| {
+            graded_report(&h, g, &eps, &gaps).map_err(|e| e.to_string())
+        }) {
             Ok(()) => ExitCode::SUCCESS,
             Err(e) => {
                 eprintln!("near_wall: {e}");
@@ -217,9 +217,12 @@ fn report(vertices: &[usize]) -> swimnet::error::Result<()> {
     Ok(())
 }
 
-fn graded_args(args: &[String]) -> Result<(Vec<f64>, Grading, Vec<f64>), String> {
+type GradedArgs = (Vec<f64>, Grading, Vec<f64>, Vec<f64>);
+
+fn graded_args(args: &[String]) -> Result<GradedArgs, String> {
     let usage = "usage: near_wall graded H_MIN,... [fine=FINE_RADIUS] [growth=GROWTH] \
-                 [h_max=H_MAX] [eps_s=EPS_S,...] (lengths in μm)";
+                 [h_max=H_MAX] [eps_s=EPS_S,...] [gaps=GAP,...] (lengths in μm; a negative \
+                 gap is inside the sphere)";
     let num = |s: &str| {
         s.trim()
             .parse::<f64>()
@@ -237,19 +240,37 @@ fn graded_args(args: &[String]) -> Result<(Vec<f64>, Grading, Vec<f64>), String>
         h_max: 0.11,
     };
     let mut eps = vec![EPS_S];
+    let mut gaps = GAPS[..7].to_vec();
     for a in rest {
         match a.split_once('=') {
             Some(("fine", v)) => g.fine_radius = num(v)?,
             Some(("growth", v)) => g.growth = num(v)?,
             Some(("h_max", v)) => g.h_max = num(v)?,
             Some(("eps_s", v)) => eps = list(v)?,
+            Some(("gaps", v)) => {
+                gaps = v
+                    .split(',')
+                    .map(|g| {
+                        g.trim()
+                            .parse::<f64>()
+                            .ok()
+                            .filter(|x| x.is_finite() && x.abs() < 0.5 * RS && *x != 0.0)
+                            .ok_or_else(|| format!("gap {g:?}: expected a non-zero length in μm"))
+                    })
+                    .collect::<Result<_, _>>()?
+            }
             _ => return Err(format!("{a:?}: not an option\n{usage}")),
         }
     }
-    Ok((h, g, eps))
+    Ok((h, g, eps, gaps))
 }
 
-fn graded_report(h_mins: &[f64], base: Grading, eps_s: &[f64]) -> swimnet::error::Result<()> {
+fn graded_report(
+    h_mins: &[f64],
+    base: Grading,
+    eps_s: &[f64],
+    gaps: &[f64],
+) -> swimnet::error::Result<()> {
     let eval = CpuEvaluator::default();
     let quad = QuadParams::default();
     let refl = SphereReflection::new(RS, EPS_N, MU)?;
@@ -269,7 +290,7 @@ fn graded_report(h_mins: &[f64], base: Grading, eps_s: &[f64]) -> swimnet::error
         let s = FixedSphere::from_mesh(mesh, RS, eps, MU, quad, &eval)?;
         let setup = t0.elapsed().as_secs_f64();
         let label = format!("{h_min} ({vertices}) | {eps:e}");
-        for &gap in &GAPS[..7] {
+        for &gap in gaps {
             let (mut wn, mut wt, mut wf, mut wq) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
             let mut exact = (0.0, 0.0);
             for site in Site::ALL {

@@ -5,9 +5,10 @@
 //! dynamics* ch. 4). The derivation is in docs/model.md, "The sphere's exact response".
 //!
 //! A force f with blob ε at y (|y| = d, the sphere's centre at the origin, radius a) makes
-//! u_b(x) = S_ε(x − y) f (SPEC §2). The body's traction (the BEM's, in the limit of a fine
-//! mesh; ε_S = 4·10⁻⁵ μm is that of a singular single layer at every distance that matters)
-//! is the density g on the sphere whose single layer is −u_b on the surface. Its flow, u_r
+//! u_b(x) = S_ε(x − y) f (SPEC §2). The body's traction (the BEM's in the limit of a fine
+//! mesh and ε_S → 0; at the model's ε_S = 4·10⁻⁵ μm the resolved BEM lets a node pressed to
+//! 0.005 μm move 5 % more along the normal, docs/model.md) is the density g on the sphere
+//! whose single layer is −u_b on the surface. Its flow, u_r
 //! ("the reflection"), is the Stokes flow outside the sphere that equals −u_b on r = a and
 //! decays (the exterior Dirichlet problem, unique), and inside it the interior one with the
 //! same data (a single layer is continuous across its surface). So u_b + u_r vanishes on
