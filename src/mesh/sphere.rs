@@ -35,10 +35,16 @@ pub fn sphere(radius: f64, vertices: usize, centre: DVec3) -> Result<Mesh> {
             DVec3::new(x, r * phi.cos(), r * phi.sin())
         })
         .collect();
+    on_sphere(unit, radius, centre, "sphere generator")
+}
+
+/// The quadratic mesh of unit vectors triangulated by their convex hull, every mid-edge node
+/// projected onto the sphere, scaled to `radius` about `centre`.
+fn on_sphere(unit: Vec<DVec3>, radius: f64, centre: DVec3, generator: &str) -> Result<Mesh> {
     let tris = convex_hull(&unit).ok_or_else(|| {
         Error::mesh(
-            "sphere generator",
-            format!("could not triangulate {vertices} points"),
+            generator,
+            format!("could not triangulate {} points", unit.len()),
         )
     })?;
     let t2 = tris.clone();
@@ -131,19 +137,7 @@ pub fn graded(radius: f64, centre: DVec3, focus: DVec3, g: Grading) -> Result<Me
     unit.push(-DVec3::Z);
     let to_focus = glam::DQuat::from_rotation_arc(DVec3::Z, focus.normalize());
     let unit: Vec<DVec3> = unit.into_iter().map(|p| to_focus * p).collect();
-    let tris = convex_hull(&unit).ok_or_else(|| {
-        Error::mesh(
-            "graded sphere generator",
-            format!("could not triangulate {} points", unit.len()),
-        )
-    })?;
-    let t2 = tris.clone();
-    let u2 = unit.clone();
-    let m = quadratic_from_triangles(unit, &tris, |e, k| {
-        let (a, b) = (t2[e][k], t2[e][(k + 1) % 3]);
-        (u2[a] + u2[b]).normalize()
-    });
-    Ok(m.mapped(|p| centre + p * radius))
+    on_sphere(unit, radius, centre, "graded sphere generator")
 }
 
 #[cfg(test)]
