@@ -59,7 +59,11 @@ fn every_shipped_config_loads_and_builds_its_network() {
 
 #[test]
 fn the_study_sweeps_expand_to_the_papers_grid() {
-    let sweeps: Vec<PathBuf> = configs().into_iter().filter(|p| is_sweep(p)).collect();
+    // study_coarse_sphere.toml is half a grid, checked against study_coarse.toml below.
+    let sweeps: Vec<PathBuf> = configs()
+        .into_iter()
+        .filter(|p| is_sweep(p) && !p.ends_with("study_coarse_sphere.toml"))
+        .collect();
     assert_eq!(sweeps.len(), 2, "{sweeps:?}");
     for p in sweeps {
         let s =
@@ -253,5 +257,29 @@ fn the_converged_configs_change_only_the_body_flow() {
         );
         paper.network.contact.body_flow = swimnet::solve::BodyFlow::Sphere;
         assert_eq!(paper, converged, "{case}");
+    }
+}
+
+#[test]
+fn the_converged_coarse_grid_is_the_coarse_grids_no_remodeling_half_with_the_images() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let cases = |n: &str| {
+        swimnet::sweep::Sweep::from_file(&dir.join(n))
+            .unwrap()
+            .cases()
+            .unwrap()
+    };
+    let sphere = cases("study_coarse_sphere.toml");
+    let paper: Vec<_> = cases("study_coarse.toml")
+        .into_iter()
+        .filter(|c| !c.config.config.network.dissolution)
+        .collect();
+    assert_eq!(sphere.len(), 32);
+    assert_eq!(sphere.len(), paper.len());
+    for (s, p) in sphere.iter().zip(&paper) {
+        let mut p = p.config.config.clone();
+        assert_eq!(p.network.contact.body_flow, swimnet::solve::BodyFlow::Mesh);
+        p.network.contact.body_flow = swimnet::solve::BodyFlow::Sphere;
+        assert_eq!(p, s.config.config, "{}", s.id);
     }
 }
