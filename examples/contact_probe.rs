@@ -81,6 +81,7 @@ fn probe() -> Result<(), String> {
         h_max: 0.11,
     };
     let mut settings_for_config = Vec::new();
+    let graded_mode = args.get(1).map(String::as_str) == Some("graded");
     for a in settings {
         let length = |v: &str| {
             v.parse::<f64>()
@@ -89,6 +90,11 @@ fn probe() -> Result<(), String> {
                 .ok_or(format!("{a:?}: expected a length in μm ≥ 0"))
         };
         match a.split_once('=') {
+            Some((k @ ("fine" | "growth" | "h_max"), _)) if !graded_mode => {
+                return Err(format!(
+                    "{k}= is an option of the graded mode only\n{USAGE}"
+                ))
+            }
             Some(("fine", v)) => grading.fine_radius = length(v)?,
             Some(("growth", v)) => grading.growth = length(v)?,
             Some(("h_max", v)) => grading.h_max = length(v)?,
