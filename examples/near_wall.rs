@@ -26,9 +26,7 @@ use std::time::Instant;
 
 use glam::DVec3;
 use swimnet::backend::cpu::CpuEvaluator;
-use swimnet::bem::near_wall::{
-    pressed_node_exact, rotating_flow, translating_flow, FixedSphere, Site,
-};
+use swimnet::bem::near_wall::{pressed_node_exact, rotating_flow, translating_flow, FixedSphere};
 use swimnet::bem::rigid::resistance_matrix;
 use swimnet::bem::sphere_reflection::SphereReflection;
 use swimnet::mesh::sphere::{graded, Grading};
@@ -134,36 +132,13 @@ fn report(vertices: &[usize]) -> swimnet::error::Result<()> {
         }
         t12 += &format!("| {v} | T2 drag, torque | {drag:.1e} | {torque:.1e} | | | |\n");
         // T3: pressed nodes.
-        let mut worst_n = vec![0.0f64; GAPS.len()];
-        let mut worst_t = vec![0.0f64; GAPS.len()];
-        let mut worst_f = vec![0.0f64; GAPS.len()];
-        let mut worst_q = vec![0.0f64; GAPS.len()];
-        let mut refs = vec![(0.0, 0.0); GAPS.len()];
-        for site in Site::ALL {
-            let (n, t) = s.site(site, near);
-            for (k, &gap) in GAPS.iter().enumerate() {
-                let y = n * (RS + gap);
-                let (un, fn_, _) = s.pressed_node(&eval, y, n, EPS_N)?;
-                let (ut, _, tt) = s.pressed_node(&eval, y, t, EPS_N)?;
-                let (xn, xfn, _) = pressed_node_exact(&refl, y, n)?;
-                let (xt, _, xtt) = pressed_node_exact(&refl, y, t)?;
-                let (mn, mt) = (xn.dot(n), xt.dot(t));
-                refs[k] = (mn, mt);
-                worst_n[k] = worst_n[k].max((un.dot(n) / mn - 1.0).abs());
-                worst_t[k] = worst_t[k].max((ut.dot(t) / mt - 1.0).abs());
-                worst_f[k] = worst_f[k].max((fn_ - xfn).length() / xfn.length());
-                worst_q[k] = worst_q[k].max((tt - xtt).length() / xtt.length());
-            }
-        }
-        for (k, &gap) in GAPS.iter().enumerate() {
+        for &gap in &GAPS {
+            let w = s.pressed_node_errors(&eval, &refl, near, gap)?;
             t3 += &format!(
                 "| {v} | {gap} | {:.4e} | {:.1e} | {:.4e} | {:.1e} |\n",
-                refs[k].0, worst_n[k], refs[k].1, worst_t[k]
+                w.exact_normal, w.normal, w.exact_tangential, w.tangential
             );
-            forces += &format!(
-                "| {v} | {gap} | {:.1e} | {:.1e} |\n",
-                worst_f[k], worst_q[k]
-            );
+            forces += &format!("| {v} | {gap} | {:.1e} | {:.1e} |\n", w.force, w.torque);
         }
         // Ripple: the node at 60° from the axis, the mesh turned about the axis under it
         // (equivalently the node turned the other way), 96 angles of a turn.
@@ -291,24 +266,10 @@ fn graded_report(
         let setup = t0.elapsed().as_secs_f64();
         let label = format!("{h_min} ({vertices}) | {eps:e}");
         for &gap in gaps {
-            let (mut wn, mut wt, mut wf, mut wq) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-            let mut exact = (0.0, 0.0);
-            for site in Site::ALL {
-                let (n, t) = s.site(site, focus);
-                let y = n * (RS + gap);
-                let (un, fn_, _) = s.pressed_node(&eval, y, n, EPS_N)?;
-                let (ut, _, tt) = s.pressed_node(&eval, y, t, EPS_N)?;
-                let (xn, xfn, _) = pressed_node_exact(&refl, y, n)?;
-                let (xt, _, xtt) = pressed_node_exact(&refl, y, t)?;
-                exact = (xn.dot(n), xt.dot(t));
-                wn = wn.max((un.dot(n) / exact.0 - 1.0).abs());
-                wt = wt.max((ut.dot(t) / exact.1 - 1.0).abs());
-                wf = wf.max((fn_ - xfn).length() / xfn.length());
-                wq = wq.max((tt - xtt).length() / xtt.length());
-            }
+            let w = s.pressed_node_errors(&eval, &refl, focus, gap)?;
             t3 += &format!(
-                "| {label} | {gap} | {:.4e} | {wn:.1e} | {:.4e} | {wt:.1e} | {wf:.1e} | {wq:.1e} |\n",
-                exact.0, exact.1
+                "| {label} | {gap} | {:.4e} | {:.1e} | {:.4e} | {:.1e} | {:.1e} | {:.1e} |\n",
+                w.exact_normal, w.normal, w.exact_tangential, w.tangential, w.force, w.torque
             );
         }
         for gap in [0.005, 0.02] {

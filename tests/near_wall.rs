@@ -10,9 +10,7 @@ use std::sync::OnceLock;
 
 use glam::DVec3;
 use swimnet::backend::cpu::CpuEvaluator;
-use swimnet::bem::near_wall::{
-    pressed_node_exact, rotating_flow, translating_flow, FixedSphere, Site,
-};
+use swimnet::bem::near_wall::{rotating_flow, translating_flow, FixedSphere};
 use swimnet::bem::sphere_reflection::SphereReflection;
 use swimnet::mesh::sphere::{graded, Grading};
 use swimnet::quadrature::QuadParams;
@@ -128,22 +126,11 @@ fn t2_the_solved_traction_gives_the_exact_flow_near_the_surface() {
 /// T3 at one resolution and gap: the worst relative errors over the sites of the normal and
 /// the tangential self-mobility and of the sphere's force (normal push).
 fn t3(vertices: usize, gap: f64) -> (f64, f64, f64) {
-    let s = sphere(vertices);
-    let eval = CpuEvaluator::default();
     let refl = SphereReflection::new(RS, EPS_N, MU).unwrap();
-    let mut worst = (0.0f64, 0.0f64, 0.0f64);
-    for site in Site::ALL {
-        let (n, t) = s.site(site, near());
-        let y = n * (RS + gap);
-        let (un, fmesh, _) = s.pressed_node(&eval, y, n, EPS_N).unwrap();
-        let (ut, _, _) = s.pressed_node(&eval, y, t, EPS_N).unwrap();
-        let (xn, fexact, _) = pressed_node_exact(&refl, y, n).unwrap();
-        let (xt, _, _) = pressed_node_exact(&refl, y, t).unwrap();
-        worst.0 = worst.0.max((un.dot(n) / xn.dot(n) - 1.0).abs());
-        worst.1 = worst.1.max((ut.dot(t) / xt.dot(t) - 1.0).abs());
-        worst.2 = worst.2.max((fmesh - fexact).length() / fexact.length());
-    }
-    worst
+    let w = sphere(vertices)
+        .pressed_node_errors(&CpuEvaluator::default(), &refl, near(), gap)
+        .unwrap();
+    (w.normal, w.tangential, w.force)
 }
 
 #[test]
@@ -190,18 +177,8 @@ fn t3_graded(h_min: f64, eps_s: f64, gaps: &[f64]) -> Vec<(f64, f64)> {
     let refl = SphereReflection::new(RS, EPS_N, MU).unwrap();
     gaps.iter()
         .map(|&gap| {
-            let mut worst = (0.0f64, 0.0f64);
-            for site in Site::ALL {
-                let (n, t) = s.site(site, near());
-                let y = n * (RS + gap);
-                let un = s.pressed_node(&eval, y, n, EPS_N).unwrap().0;
-                let ut = s.pressed_node(&eval, y, t, EPS_N).unwrap().0;
-                let xn = pressed_node_exact(&refl, y, n).unwrap().0;
-                let xt = pressed_node_exact(&refl, y, t).unwrap().0;
-                worst.0 = worst.0.max((un.dot(n) / xn.dot(n) - 1.0).abs());
-                worst.1 = worst.1.max((ut.dot(t) / xt.dot(t) - 1.0).abs());
-            }
-            worst
+            let w = s.pressed_node_errors(&eval, &refl, near(), gap).unwrap();
+            (w.normal, w.tangential)
         })
         .collect()
 }

@@ -272,6 +272,52 @@ impl FixedSphere {
     }
 }
 
+/// T3's errors at one gap, the worst over the three sites of the element nearest a direction:
+/// relative errors of the normal and tangential self-mobility (`normal`, `tangential`) and of
+/// the sphere's force (normal push) and torque (tangential push), and the exact mobilities
+/// (those of the last site; on a sphere they depend on the gap only).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PressedNodeErrors {
+    pub normal: f64,
+    pub tangential: f64,
+    pub force: f64,
+    pub torque: f64,
+    pub exact_normal: f64,
+    pub exact_tangential: f64,
+}
+
+impl FixedSphere {
+    /// T3 by the mesh against the exact reflection, a node of blob `reflection.epsilon` at
+    /// `gap` above each site of the element nearest `near` (negative: inside the sphere).
+    pub fn pressed_node_errors(
+        &self,
+        eval: &dyn Evaluator,
+        reflection: &SphereReflection,
+        near: DVec3,
+        gap: f64,
+    ) -> Result<PressedNodeErrors> {
+        let eps = reflection.epsilon;
+        let mut w = PressedNodeErrors::default();
+        for site in Site::ALL {
+            let (n, t) = self.site(site, near);
+            let y = n * (self.radius + gap);
+            let (un, f_mesh, _) = self.pressed_node(eval, y, n, eps)?;
+            let (ut, _, t_mesh) = self.pressed_node(eval, y, t, eps)?;
+            let (xn, f_exact, _) = pressed_node_exact(reflection, y, n)?;
+            let (xt, _, t_exact) = pressed_node_exact(reflection, y, t)?;
+            w.exact_normal = xn.dot(n);
+            w.exact_tangential = xt.dot(t);
+            w.normal = w.normal.max((un.dot(n) / w.exact_normal - 1.0).abs());
+            w.tangential = w
+                .tangential
+                .max((ut.dot(t) / w.exact_tangential - 1.0).abs());
+            w.force = w.force.max((f_mesh - f_exact).length() / f_exact.length());
+            w.torque = w.torque.max((t_mesh - t_exact).length() / t_exact.length());
+        }
+        Ok(w)
+    }
+}
+
 /// T3 by the exact reflection: the node's velocity, the sphere's force and torque.
 pub fn pressed_node_exact(
     reflection: &SphereReflection,

@@ -14,12 +14,7 @@ pub(crate) const MIN_VERTICES: usize = 6;
 
 /// A sphere of radius `radius` centred at `centre` with `vertices` vertices.
 pub fn sphere(radius: f64, vertices: usize, centre: DVec3) -> Result<Mesh> {
-    if !(radius.is_finite() && radius > 0.0) {
-        return Err(Error::invalid(
-            "sphere radius",
-            format!("{radius}: expected a positive length in μm"),
-        ));
-    }
+    check_radius(radius)?;
     if vertices < MIN_VERTICES {
         return Err(Error::invalid(
             "sphere vertices",
@@ -36,6 +31,16 @@ pub fn sphere(radius: f64, vertices: usize, centre: DVec3) -> Result<Mesh> {
         })
         .collect();
     on_sphere(unit, radius, centre, "sphere generator")
+}
+
+fn check_radius(radius: f64) -> Result<()> {
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(Error::invalid(
+            "sphere radius",
+            format!("{radius}: expected a positive length in μm"),
+        ));
+    }
+    Ok(())
 }
 
 /// The quadratic mesh of unit vectors triangulated by their convex hull, every mid-edge node
@@ -79,12 +84,7 @@ impl Grading {
 /// vertices (at least 6), turned by the golden angle from ring to ring, and a vertex at the
 /// antipode; triangulated by the convex hull as `sphere` is.
 pub fn graded(radius: f64, centre: DVec3, focus: DVec3, g: Grading) -> Result<Mesh> {
-    if !(radius.is_finite() && radius > 0.0) {
-        return Err(Error::invalid(
-            "sphere radius",
-            format!("{radius}: expected a positive length in μm"),
-        ));
-    }
+    check_radius(radius)?;
     if !(focus.is_finite() && focus.length() > 0.0) {
         return Err(Error::invalid(
             "graded sphere focus",
