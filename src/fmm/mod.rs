@@ -464,7 +464,7 @@ impl Fmm {
         lap(|s| &mut s.translation_seconds);
         // leaves: L2P and the exact near field (f32 where asked and the points allow)
         let single_scale = if self.params.single {
-            sums::single_scale(&sp, &sf).filter(|_| sums::single_scale(targets, &[]).is_some())
+            sums::single_scale(&sp, &sf).filter(|_| sums::in_single_range(targets))
         } else {
             None
         };

@@ -40,6 +40,13 @@ pub(crate) struct PointSoa {
 /// well within f32's range (≈ 3.4·10³⁸).
 const SINGLE_MAX_COORDINATE: f64 = 1e12;
 
+/// Whether every point is finite and within [`SINGLE_MAX_COORDINATE`] (the f32 loops' range).
+pub(crate) fn in_single_range(points: &[DVec3]) -> bool {
+    points
+        .iter()
+        .all(|p| p.is_finite() && p.abs().max_element() <= SINGLE_MAX_COORDINATE)
+}
+
 /// The power of two by which forces are divided before they are rounded to f32, so that the
 /// largest is in [½, 1) and no term or block sum of the f32 loop can overflow, whatever the
 /// forces' size (a trial step of a blown-up state has forces of 10²⁸ fN: in f32 they
@@ -47,9 +54,7 @@ const SINGLE_MAX_COORDINATE: f64 = 1e12;
 /// where a position or a force is not finite or a coordinate exceeds
 /// [`SINGLE_MAX_COORDINATE`]: such sums take the f64 loop.
 pub(crate) fn single_scale(points: &[DVec3], forces: &[DVec3]) -> Option<f64> {
-    let far = points
-        .iter()
-        .any(|p| !p.is_finite() || p.abs().max_element() > SINGLE_MAX_COORDINATE);
+    let far = !in_single_range(points);
     let fmax = forces
         .iter()
         .map(|f| f.abs().max_element())
@@ -126,7 +131,7 @@ impl PointSoa {
         let Some(f) = &self.f32 else {
             return self.velocity(x, range, eps2);
         };
-        if !x.is_finite() || x.abs().max_element() > SINGLE_MAX_COORDINATE {
+        if !in_single_range(&[x]) {
             return self.velocity(x, range, eps2);
         }
         assert!(range.end <= self.len() && f.iter().all(|f| f.len() == self.len()));
