@@ -178,6 +178,60 @@ pub struct MeshConfig {
     /// A Gmsh file for the flagellum instead of the generated tube (swimmer frame: body at the
     /// origin, flagellar axis along x). Relative to the config file.
     pub flagellum_file: Option<PathBuf>,
+    /// A body sphere graded toward the poles of the swimmer's axis instead of the
+    /// `body_vertices` one (`mesh::sphere::graded_poles`): fine where nodes press on the body
+    /// at its front or by the flagellum's base, coarse elsewhere (docs/results.md, "A body
+    /// graded at the poles").
+    pub body_grading: Option<BodyGrading>,
+}
+
+/// A body mesh of rings about the swimmer's axis with vertex spacing h(d) = min(h_max, h_min +
+/// growth · max(0, d − fine_radius)), d the geodesic distance (μm) to the nearer graded pole.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BodyGrading {
+    /// The spacing at the graded poles, μm.
+    pub h_min: f64,
+    /// How far from a pole the spacing stays h_min, μm.
+    pub fine_radius: f64,
+    /// The spacing's growth per μm of distance beyond (dimensionless).
+    pub growth: f64,
+    /// The largest spacing, μm (the paper's 115-vertex body: ≈ 0.11).
+    pub h_max: f64,
+    /// Which poles: "front" (+x, where the body meets the lattice), "rear" (−x, the
+    /// flagellum's base) or "both".
+    pub poles: GradedPoles,
+}
+
+impl Default for BodyGrading {
+    fn default() -> Self {
+        BodyGrading {
+            h_min: 0.02,
+            fine_radius: 0.1,
+            growth: 0.3,
+            h_max: 0.11,
+            poles: GradedPoles::Both,
+        }
+    }
+}
+
+impl BodyGrading {
+    pub fn law(&self) -> crate::mesh::sphere::Grading {
+        crate::mesh::sphere::Grading {
+            h_min: self.h_min,
+            fine_radius: self.fine_radius,
+            growth: self.growth,
+            h_max: self.h_max,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GradedPoles {
+    Front,
+    Rear,
+    Both,
 }
 
 impl Default for MeshConfig {
@@ -189,6 +243,7 @@ impl Default for MeshConfig {
             flagellum_cap_rings: 1,
             body_file: None,
             flagellum_file: None,
+            body_grading: None,
         }
     }
 }
@@ -510,6 +565,28 @@ impl Config {
         )?;
         at_least(f, "mesh.flagellum_around", m.flagellum_around, 3)?;
         at_least(f, "mesh.flagellum_along", m.flagellum_along, 1)?;
+        if let Some(g) = &m.body_grading {
+            let bad = |message: String| Error::Config {
+                file: f.into(),
+                message,
+            };
+            if m.body_file.is_some() {
+                return Err(bad(
+                    "mesh.body_grading and mesh.body_file are both given: expected one body".into(),
+                ));
+            }
+            let default = MeshConfig::default().body_vertices;
+            if m.body_vertices != default {
+                return Err(bad(format!(
+                    "mesh.body_vertices = {} with mesh.body_grading: the graded body sets its \
+                     own vertices; expected one of them",
+                    m.body_vertices
+                )));
+            }
+            let both = g.poles == GradedPoles::Both;
+            crate::mesh::sphere::graded_vertex_count(self.swimmer.body_radius, g.law(), both)
+                .map_err(|e| bad(format!("mesh.body_grading: {e}")))?;
+        }
         Ok(())
     }
 

@@ -278,6 +278,87 @@ fn body_file_that_is_not_a_sphere() {
 }
 
 #[test]
+fn body_grading_that_cannot_be_built_or_contradicts_is_named() {
+    let d = common::tempdir();
+    let p = d.path().join("c.toml");
+    for (text, needles) in [
+        (
+            "[mesh.body_grading]\nh_min = 0.0\n",
+            &["c.toml", "mesh.body_grading", "h_min"][..],
+        ),
+        (
+            "[mesh.body_grading]\nh_max = 0.9\n",
+            &["c.toml", "mesh.body_grading", "h_max"][..],
+        ),
+        (
+            "[mesh]\nbody_vertices = 454\n[mesh.body_grading]\n",
+            &["c.toml", "mesh.body_vertices = 454", "mesh.body_grading"][..],
+        ),
+        (
+            "[mesh]\nbody_file = \"b.msh\"\n[mesh.body_grading]\n",
+            &["c.toml", "mesh.body_file", "mesh.body_grading"][..],
+        ),
+        (
+            "[mesh.body_grading]\npoles = \"side\"\n",
+            &["c.toml", "side", "front", "rear", "both"][..],
+        ),
+    ] {
+        fs::write(&p, text).unwrap();
+        fails_with(&["mesh", "--vtk", "x.vtk", p.to_str().unwrap()], needles);
+    }
+}
+
+#[test]
+fn body_grading_builds_the_graded_body() {
+    // The command line's body is the library's graded sphere, vertex for vertex.
+    let d = common::tempdir();
+    let p = d.path().join("c.toml");
+    let vtk = d.path().join("s.vtk");
+    fs::write(
+        &p,
+        "[mesh.body_grading]\nh_min = 0.03\nfine_radius = 0.05\npoles = \"rear\"\n",
+    )
+    .unwrap();
+    let out = swimnet(&["mesh", "--vtk", vtk.to_str().unwrap(), p.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let g = swimnet::mesh::sphere::Grading {
+        h_min: 0.03,
+        fine_radius: 0.05,
+        growth: 0.3,
+        h_max: 0.11,
+    };
+    let r = swimnet::config::Config::default().swimmer.body_radius;
+    let want = swimnet::mesh::sphere::graded(r, glam::DVec3::ZERO, -glam::DVec3::X, g).unwrap();
+    let s = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        s.contains(&format!(
+            "body {} / {}",
+            want.nodes.len(),
+            want.elements.len()
+        )),
+        "{s}"
+    );
+    // Its first node is the focus: the rear pole.
+    let text = fs::read_to_string(&vtk).unwrap();
+    let first: Vec<f64> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("POINTS"))
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(
+        (first[0] + r).abs() < 1e-12 && first[1].abs() < 1e-12,
+        "{first:?}"
+    );
+}
+
+#[test]
 fn resistance_json_has_the_documented_keys() {
     let out = swimnet(&["resistance", "--sphere", "1", "--vertices", "40", "--json"]);
     assert!(out.status.success());

@@ -84,6 +84,27 @@ impl Grading {
 /// vertices (at least 6), turned by the golden angle from ring to ring, and a vertex at the
 /// antipode; triangulated by the convex hull as `sphere` is.
 pub fn graded(radius: f64, centre: DVec3, focus: DVec3, g: Grading) -> Result<Mesh> {
+    let unit = graded_units(radius, focus, g, false)?;
+    on_sphere(unit, radius, centre, "graded sphere generator")
+}
+
+/// As `graded`, but fine about both ends of the axis `axis` (the spacing h of the geodesic
+/// distance to the nearer pole): a body mesh for a whole run (`mesh.body_grading`), since its
+/// rings about the swimmer's axis are the same however the body turns about that axis
+/// (SPEC §7 keeps the body's nodes in the flagellum's frame).
+pub fn graded_poles(radius: f64, centre: DVec3, axis: DVec3, g: Grading) -> Result<Mesh> {
+    let unit = graded_units(radius, axis, g, true)?;
+    on_sphere(unit, radius, centre, "graded sphere generator")
+}
+
+/// The vertex count of `graded` (`both` false) or `graded_poles` (true), without the
+/// triangulation.
+pub fn graded_vertex_count(radius: f64, g: Grading, both: bool) -> Result<usize> {
+    Ok(graded_units(radius, DVec3::X, g, both)?.len())
+}
+
+/// The unit vertices of a ring mesh about `focus` (and its antipode where `both`).
+fn graded_units(radius: f64, focus: DVec3, g: Grading, both: bool) -> Result<Vec<DVec3>> {
     check_radius(radius)?;
     if !(focus.is_finite() && focus.length() > 0.0) {
         return Err(Error::invalid(
@@ -114,12 +135,13 @@ pub fn graded(radius: f64, centre: DVec3, focus: DVec3, g: Grading) -> Result<Me
     }
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     let half = std::f64::consts::PI * radius;
+    let spacing = |d: f64| g.spacing(if both { d.min(half - d) } else { d });
     // Unit vectors in a frame whose pole is +z.
     let mut unit = vec![DVec3::Z];
-    let mut d = g.spacing(0.0);
+    let mut d = spacing(0.0);
     let mut ring = 0usize;
-    while half - d > 0.5 * g.spacing(d) {
-        let h = g.spacing(d);
+    while half - d > 0.5 * spacing(d) {
+        let h = spacing(d);
         let polar = d / radius;
         let count = ((std::f64::consts::TAU * radius * polar.sin() / h).round() as usize).max(6);
         let offset = golden * ring as f64;
@@ -136,8 +158,7 @@ pub fn graded(radius: f64, centre: DVec3, focus: DVec3, g: Grading) -> Result<Me
     }
     unit.push(-DVec3::Z);
     let to_focus = glam::DQuat::from_rotation_arc(DVec3::Z, focus.normalize());
-    let unit: Vec<DVec3> = unit.into_iter().map(|p| to_focus * p).collect();
-    on_sphere(unit, radius, centre, "graded sphere generator")
+    Ok(unit.into_iter().map(|p| to_focus * p).collect())
 }
 
 #[cfg(test)]
@@ -154,26 +175,17 @@ mod tests {
         }
     }
 
-    #[test]
-    fn graded_spacing_follows_its_law() {
-        let g = Grading {
-            h_min: 0.02,
-            fine_radius: 0.1,
-            growth: 0.3,
-            h_max: 0.11,
-        };
-        let focus = DVec3::new(0.5, 0.75f64.sqrt(), 0.0);
-        let m = graded(0.62, DVec3::ZERO, focus, g).unwrap();
+    /// Every element's longest edge against the law at its centre, `d` the geodesic distance
+    /// that sets h there: within a factor ≈ 1.6 (Delaunay triangles between rings of
+    /// different counts), never a sliver.
+    fn check_law(m: &Mesh, g: Grading, d: impl Fn(DVec3) -> f64) {
         m.validate("test").unwrap();
         let v = (m.nodes.len() + 6) / 4;
         assert_eq!(m.elements.len(), 2 * v - 4);
-        // Every element's longest edge against the law at its centre: within a factor ≈ 1.6
-        // (Delaunay triangles between rings of different counts), never a sliver.
         for e in 0..m.elements.len() {
             let el = m.elements[e];
             let x = [m.nodes[el[0]], m.nodes[el[1]], m.nodes[el[2]]];
-            let c = (x[0] + x[1] + x[2]) / 3.0;
-            let d = 0.62 * c.normalize().dot(focus).clamp(-1.0, 1.0).acos();
+            let d = d((x[0] + x[1] + x[2]) / 3.0);
             let edges = [
                 (x[0] - x[1]).length(),
                 (x[1] - x[2]).length(),
@@ -188,14 +200,57 @@ mod tests {
             );
             assert!(shortest > 0.3 * longest, "element {e}: edges {edges:?}");
         }
-        // The finest vertex spacing is at the focus.
-        let nearest = m
-            .nodes
+    }
+
+    /// The distance from the nearest vertex to the point `r · dir`.
+    fn nearest(m: &Mesh, r: f64, dir: DVec3) -> f64 {
+        m.nodes
             .iter()
-            .map(|p| (*p / 0.62 - focus).length() * 0.62)
-            .fold(f64::MAX, f64::min);
-        assert!(nearest < 1e-9, "a vertex at the focus: {nearest}");
+            .map(|p| (*p / r - dir).length() * r)
+            .fold(f64::MAX, f64::min)
+    }
+
+    const LAW: Grading = Grading {
+        h_min: 0.02,
+        fine_radius: 0.1,
+        growth: 0.3,
+        h_max: 0.11,
+    };
+
+    #[test]
+    fn graded_spacing_follows_its_law() {
+        let g = LAW;
+        let focus = DVec3::new(0.5, 0.75f64.sqrt(), 0.0);
+        let m = graded(0.62, DVec3::ZERO, focus, g).unwrap();
+        check_law(&m, g, |c| {
+            0.62 * c.normalize().dot(focus).clamp(-1.0, 1.0).acos()
+        });
+        // The finest vertex spacing is at the focus.
+        assert!(nearest(&m, 0.62, focus) < 1e-9, "a vertex at the focus");
         assert!(graded(0.62, DVec3::ZERO, DVec3::ZERO, g).is_err());
         assert!(graded(0.62, DVec3::ZERO, focus, Grading { h_min: 0.0, ..g }).is_err());
+    }
+
+    #[test]
+    fn graded_at_both_poles_follows_its_law_at_each() {
+        let g = LAW;
+        let m = graded_poles(0.62, DVec3::ZERO, DVec3::X, g).unwrap();
+        check_law(&m, g, |c| {
+            let a = c.normalize().x.clamp(-1.0, 1.0).acos();
+            0.62 * a.min(std::f64::consts::PI - a)
+        });
+        for pole in [DVec3::X, -DVec3::X] {
+            assert!(nearest(&m, 0.62, pole) < 1e-9, "a vertex at {pole}");
+        }
+        let v = (m.nodes.len() + 6) / 4;
+        assert_eq!(graded_vertex_count(0.62, g, true).unwrap(), v);
+        let one = graded(0.62, DVec3::ZERO, DVec3::X, g).unwrap();
+        assert_eq!(
+            graded_vertex_count(0.62, g, false).unwrap(),
+            (one.nodes.len() + 6) / 4
+        );
+        // Fine at both ends costs more vertices than at one, fewer than twice as many.
+        assert!(v > (one.nodes.len() + 6) / 4 && v < (one.nodes.len() + 6) / 2);
+        assert!(graded_poles(0.62, DVec3::ZERO, DVec3::ZERO, g).is_err());
     }
 }

@@ -32,6 +32,11 @@ impl Sizes {
         // A closed quadratic mesh of V vertices has 2V − 4 triangles and 4V − 6 nodes.
         let body = if m.body_file.is_some() {
             0.0
+        } else if let Some(g) = &m.body_grading {
+            let both = g.poles == crate::config::GradedPoles::Both;
+            // Validated with the config; an invalid law counts as no body.
+            crate::mesh::sphere::graded_vertex_count(c.swimmer.body_radius, g.law(), both)
+                .map_or(0.0, |v| 4.0 * v as f64)
         } else {
             4.0 * m.body_vertices as f64
         };

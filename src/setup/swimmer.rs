@@ -7,7 +7,7 @@ use crate::backend::Evaluator;
 use crate::bem::swimmer::{
     newtonian_metrics, NewtonianMetrics, SwimmerModel, SwimmerOperator, SwimmerSolution,
 };
-use crate::config::LoadedConfig;
+use crate::config::{GradedPoles, LoadedConfig};
 use crate::error::{Error, Result};
 use crate::mesh::{gmsh, helix, sphere, Mesh};
 
@@ -38,7 +38,14 @@ pub fn meshes(cfg: &LoadedConfig) -> Result<(Mesh, Mesh)> {
             }
             m
         }
-        None => sphere::sphere(r, c.mesh.body_vertices, DVec3::ZERO)?,
+        None => match &c.mesh.body_grading {
+            Some(g) => match g.poles {
+                GradedPoles::Both => sphere::graded_poles(r, DVec3::ZERO, DVec3::X, g.law())?,
+                GradedPoles::Front => sphere::graded(r, DVec3::ZERO, DVec3::X, g.law())?,
+                GradedPoles::Rear => sphere::graded(r, DVec3::ZERO, -DVec3::X, g.law())?,
+            },
+            None => sphere::sphere(r, c.mesh.body_vertices, DVec3::ZERO)?,
+        },
     };
     let flag = match &c.mesh.flagellum_file {
         Some(p) => {
