@@ -8,7 +8,8 @@ use glam::DVec3;
 use std::f64::consts::PI;
 use swimnet::backend::cpu::CpuEvaluator;
 use swimnet::bem::{rigid::resistance_matrix, Surface};
-use swimnet::mesh::{gmsh, sphere::sphere, Mesh};
+use swimnet::mesh::sphere::{graded_poles, sphere, Grading};
+use swimnet::mesh::{gmsh, Mesh};
 use swimnet::quadrature::QuadParams;
 
 const EPS: f64 = 4e-5;
@@ -51,6 +52,37 @@ fn sphere_default_resolution_within_0_2_percent() {
                 r[i][j],
                 r[j][i]
             );
+        }
+    }
+}
+
+#[test]
+fn a_body_graded_at_its_poles_resists_as_stokes_sphere() {
+    // `mesh.body_grading`'s mesh (fine at both ends of x, the paper's spacing elsewhere) is a
+    // body for a whole run: its drag and torque must be the sphere's as the uniform mesh's are.
+    let (a, mu) = (0.6204, 1.3);
+    let g = Grading {
+        h_min: 0.04,
+        fine_radius: 0.05,
+        growth: 0.3,
+        h_max: 0.11,
+    };
+    let mesh = graded_poles(a, DVec3::ZERO, DVec3::X, g).unwrap();
+    let r = resistance(mesh, mu);
+    let (et, er) = sphere_errors(&r, a, mu);
+    eprintln!("graded at the poles: translation {et:.2e}, rotation {er:.2e}");
+    assert!(et < 1e-4, "translation error {et}");
+    assert!(er < 1e-4, "rotation error {er}");
+    let scale = |i: usize, j: usize| (r[i][i] * r[j][j]).sqrt();
+    for i in 0..6 {
+        for j in 0..6 {
+            if i != j {
+                assert!(
+                    r[i][j].abs() < 1e-4 * scale(i, j),
+                    "R[{i}][{j}] = {}",
+                    r[i][j]
+                );
+            }
         }
     }
 }
