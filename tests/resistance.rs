@@ -28,14 +28,8 @@ fn sphere_errors(r: &[[f64; 6]; 6], a: f64, mu: f64) -> (f64, f64) {
     (et, er)
 }
 
-#[test]
-fn sphere_default_resolution_within_0_2_percent() {
-    let (a, mu) = (0.6204, 1.3);
-    let r = resistance(sphere(a, 115, DVec3::ZERO).unwrap(), mu);
-    let (et, er) = sphere_errors(&r, a, mu);
-    assert!(et < 2e-3, "translation error {et}");
-    assert!(er < 2e-3, "rotation error {er}");
-    // Off-diagonal terms negligible against the diagonal, and R symmetric.
+/// A sphere's R: off-diagonal terms negligible against the diagonal, and R symmetric.
+fn assert_diagonal_and_symmetric(r: &[[f64; 6]; 6]) {
     let scale = |i: usize, j: usize| (r[i][i] * r[j][j]).sqrt();
     for i in 0..6 {
         for j in 0..6 {
@@ -57,6 +51,16 @@ fn sphere_default_resolution_within_0_2_percent() {
 }
 
 #[test]
+fn sphere_default_resolution_within_0_2_percent() {
+    let (a, mu) = (0.6204, 1.3);
+    let r = resistance(sphere(a, 115, DVec3::ZERO).unwrap(), mu);
+    let (et, er) = sphere_errors(&r, a, mu);
+    assert!(et < 2e-3, "translation error {et}");
+    assert!(er < 2e-3, "rotation error {er}");
+    assert_diagonal_and_symmetric(&r);
+}
+
+#[test]
 fn a_body_graded_at_its_poles_resists_as_stokes_sphere() {
     // `mesh.body_grading`'s mesh (fine at both ends of x, the paper's spacing elsewhere) is a
     // body for a whole run: its drag and torque must be the sphere's as the uniform mesh's are.
@@ -73,18 +77,7 @@ fn a_body_graded_at_its_poles_resists_as_stokes_sphere() {
     eprintln!("graded at the poles: translation {et:.2e}, rotation {er:.2e}");
     assert!(et < 1e-4, "translation error {et}");
     assert!(er < 1e-4, "rotation error {er}");
-    let scale = |i: usize, j: usize| (r[i][i] * r[j][j]).sqrt();
-    for i in 0..6 {
-        for j in 0..6 {
-            if i != j {
-                assert!(
-                    r[i][j].abs() < 1e-4 * scale(i, j),
-                    "R[{i}][{j}] = {}",
-                    r[i][j]
-                );
-            }
-        }
-    }
+    assert_diagonal_and_symmetric(&r);
 }
 
 #[test]
