@@ -196,7 +196,8 @@ pub struct BodyGrading {
     pub fine_radius: f64,
     /// The spacing's growth per μm of distance beyond (dimensionless).
     pub growth: f64,
-    /// The largest spacing, μm (the paper's 115-vertex body: ≈ 0.11).
+    /// The largest spacing, μm (edges of a uniform 454-vertex body: ≈ 0.11; of the paper's
+    /// 115-vertex body: ≈ 0.22).
     pub h_max: f64,
     /// Which poles: "front" (+x, where the body meets the lattice), "rear" (−x, the
     /// flagellum's base) or "both".

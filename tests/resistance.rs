@@ -62,7 +62,7 @@ fn sphere_default_resolution_within_0_2_percent() {
 
 #[test]
 fn a_body_graded_at_its_poles_resists_as_stokes_sphere() {
-    // `mesh.body_grading`'s mesh (fine at both ends of x, the paper's spacing elsewhere) is a
+    // `mesh.body_grading`'s mesh (fine at both ends of x, a uniform 454-vertex body's spacing elsewhere) is a
     // body for a whole run: its drag and torque must be the sphere's as the uniform mesh's are.
     let (a, mu) = (0.6204, 1.3);
     let g = Grading {
