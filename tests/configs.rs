@@ -260,6 +260,20 @@ fn the_converged_configs_change_only_the_body_flow() {
     }
 }
 
+/// The rear-graded converged case is the converged Hookean case on a body graded at its rear
+/// pole, nothing else changed.
+#[test]
+fn the_rear_graded_converged_case_changes_only_the_body_mesh() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs/converged");
+    let load = |n: &str| LoadedConfig::from_file(&dir.join(n)).unwrap().config;
+    let mut plain = load("E25_hookean_sphere.toml");
+    let rear = load("E25_hookean_sphere_rear.toml");
+    let g = rear.mesh.body_grading.expect("a graded body");
+    assert_eq!(g.poles, swimnet::config::GradedPoles::Rear);
+    plain.mesh.body_grading = Some(g);
+    assert_eq!(plain, rear);
+}
+
 #[test]
 fn the_converged_coarse_grid_is_the_coarse_grids_no_remodeling_half_with_the_images() {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("configs");
