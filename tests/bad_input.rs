@@ -430,6 +430,18 @@ fn a_config_too_large_for_memory_is_refused_before_allocating() {
     );
     let cfg = write(d.path(), "mesh.toml", "[mesh]\nbody_vertices = 100000000\n");
     refused_run(d.path(), &cfg, &["mesh.toml", "memory", "swimmer nodes"]);
+    let vtk = d.path().join("m.vtk");
+    fails_with(
+        &["mesh", "--vtk", vtk.to_str().unwrap(), &cfg],
+        &["mesh.toml", "writing these meshes", "GiB"],
+    );
+    // A body far too large to run (a dense block of order 240 000: terabytes) is only a
+    // mesh for `swimnet mesh`, which solves nothing.
+    let cfg = write(d.path(), "big.toml", "[mesh]\nbody_vertices = 20000\n");
+    refused_run(d.path(), &cfg, &["big.toml", "this run needs", "memory"]);
+    let out = succeeds(&["mesh", "--vtk", vtk.to_str().unwrap(), &cfg]);
+    assert!(!out.contains("memory"), "{out}");
+    assert!(vtk.exists());
 }
 
 #[test]

@@ -16,7 +16,8 @@ pub struct Args {
 
 pub fn run(a: Args) -> swimnet::Result<()> {
     let cfg = LoadedConfig::load(a.config.as_deref())?;
-    swimnet::setup::resources::check(
+    // The meshes alone: nothing here solves, so the run's dense blocks do not count.
+    swimnet::setup::resources::check_meshes(
         &swimnet::setup::resources::Sizes::from_config(&cfg.config),
         &cfg.source,
     )?;
