@@ -225,6 +225,24 @@ impl BodyGrading {
             h_max: self.h_max,
         }
     }
+
+    /// The body of radius `radius` about the origin (swimmer frame: the axis along x, the
+    /// front at +x).
+    pub fn mesh(&self, radius: f64) -> Result<crate::mesh::Mesh> {
+        use crate::mesh::sphere::{graded, graded_poles};
+        let (o, x) = (glam::DVec3::ZERO, glam::DVec3::X);
+        match self.poles {
+            GradedPoles::Both => graded_poles(radius, o, x, self.law()),
+            GradedPoles::Front => graded(radius, o, x, self.law()),
+            GradedPoles::Rear => graded(radius, o, -x, self.law()),
+        }
+    }
+
+    /// The vertex count of `mesh` without its triangulation.
+    pub fn vertex_count(&self, radius: f64) -> Result<usize> {
+        let both = self.poles == GradedPoles::Both;
+        crate::mesh::sphere::graded_vertex_count(radius, self.law(), both)
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -584,8 +602,7 @@ impl Config {
                     m.body_vertices
                 )));
             }
-            let both = g.poles == GradedPoles::Both;
-            crate::mesh::sphere::graded_vertex_count(self.swimmer.body_radius, g.law(), both)
+            g.vertex_count(self.swimmer.body_radius)
                 .map_err(|e| bad(format!("mesh.body_grading: {e}")))?;
         }
         Ok(())

@@ -33,9 +33,8 @@ impl Sizes {
         let body = if m.body_file.is_some() {
             0.0
         } else if let Some(g) = &m.body_grading {
-            let both = g.poles == crate::config::GradedPoles::Both;
             // Validated with the config; an invalid law counts as no body.
-            crate::mesh::sphere::graded_vertex_count(c.swimmer.body_radius, g.law(), both)
+            g.vertex_count(c.swimmer.body_radius)
                 .map_or(0.0, |v| 4.0 * v as f64)
         } else {
             4.0 * m.body_vertices as f64
@@ -129,30 +128,38 @@ pub fn available_bytes() -> Option<f64> {
 /// Refuse sizes whose estimate exceeds the memory available (or 2⁴⁰ bytes where the system
 /// does not say).
 pub fn check(sizes: &Sizes, source: &str) -> Result<()> {
-    let what = format!(
-        "this run needs about {{}} GiB of memory ({:.0} swimmer nodes: a dense swimmer block of \
-         order {:.0}; {:.0} network nodes, {:.0} links, {:.0} anchors)",
+    let counts = format!(
+        "{:.0} swimmer nodes: a dense swimmer block of order {:.0}; {:.0} network nodes, {:.0} \
+         links, {:.0} anchors",
         sizes.swimmer_nodes,
         3.0 * sizes.swimmer_nodes + 7.0,
         sizes.network_nodes,
         sizes.links,
         sizes.anchors,
     );
-    refuse_beyond(sizes.bytes(), source, &what, "mesh.* or network.nodes")
+    refuse_beyond(
+        sizes.bytes(),
+        source,
+        "this run",
+        &counts,
+        "mesh.* or network.nodes",
+    )
 }
 
 /// As `check`, for a command that only builds and writes the meshes (`swimnet mesh`): the
 /// per-node term of the run's estimate, none of its dense blocks.
 pub fn check_meshes(sizes: &Sizes, source: &str) -> Result<()> {
-    let what = format!(
-        "writing these meshes needs about {{}} GiB of memory ({:.0} swimmer nodes)",
-        sizes.swimmer_nodes
-    );
-    refuse_beyond(2.0e4 * sizes.swimmer_nodes, source, &what, "mesh.*")
+    let counts = format!("{:.0} swimmer nodes", sizes.swimmer_nodes);
+    refuse_beyond(
+        2.0e4 * sizes.swimmer_nodes,
+        source,
+        "writing these meshes",
+        &counts,
+        "mesh.*",
+    )
 }
 
-/// `what` with its `{}` replaced by the need in GiB.
-fn refuse_beyond(need: f64, source: &str, what: &str, coarsen: &str) -> Result<()> {
+fn refuse_beyond(need: f64, source: &str, what: &str, counts: &str, coarsen: &str) -> Result<()> {
     let have = available_bytes().unwrap_or(1024f64.powi(4));
     if need.is_finite() && need <= have {
         return Ok(());
@@ -161,8 +168,9 @@ fn refuse_beyond(need: f64, source: &str, what: &str, coarsen: &str) -> Result<(
     Err(Error::Config {
         file: source.into(),
         message: format!(
-            "{} and {:.1} GiB are available: coarsen {coarsen}",
-            what.replacen("{}", &format!("{:.3e}", gib(need)), 1),
+            "{what} needs about {:.3e} GiB of memory ({counts}) and {:.1} GiB are available: \
+             coarsen {coarsen}",
+            gib(need),
             gib(have)
         ),
     })

@@ -7,7 +7,7 @@ use crate::backend::Evaluator;
 use crate::bem::swimmer::{
     newtonian_metrics, NewtonianMetrics, SwimmerModel, SwimmerOperator, SwimmerSolution,
 };
-use crate::config::{GradedPoles, LoadedConfig};
+use crate::config::LoadedConfig;
 use crate::error::{Error, Result};
 use crate::mesh::{gmsh, helix, sphere, Mesh};
 
@@ -39,11 +39,7 @@ pub fn meshes(cfg: &LoadedConfig) -> Result<(Mesh, Mesh)> {
             m
         }
         None => match &c.mesh.body_grading {
-            Some(g) => match g.poles {
-                GradedPoles::Both => sphere::graded_poles(r, DVec3::ZERO, DVec3::X, g.law())?,
-                GradedPoles::Front => sphere::graded(r, DVec3::ZERO, DVec3::X, g.law())?,
-                GradedPoles::Rear => sphere::graded(r, DVec3::ZERO, -DVec3::X, g.law())?,
-            },
+            Some(g) => g.mesh(r)?,
             None => sphere::sphere(r, c.mesh.body_vertices, DVec3::ZERO)?,
         },
     };
