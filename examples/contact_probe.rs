@@ -294,23 +294,31 @@ fn probe() -> Result<(), String> {
                     let vertices = (mesh.nodes.len() + 6) / 4;
                     let file = tmp.join(format!("body_{k}_{h_min}.msh"));
                     write_msh22(&mesh, &file).map_err(|e| e.to_string())?;
+                    // One build for both: the images are applied per right-hand side, of
+                    // the known forces only, so "sphere" is the "mesh" build with them set.
+                    let t = with_setting(
+                        &with_setting(&text, "network.contact.body_flow=\"mesh\"")?,
+                        &format!("mesh.body_file={:?}", file.display().to_string()),
+                    )?;
+                    let config = Config::from_toml(&t, &source).map_err(|e| e.to_string())?;
+                    let images = swimnet::solve::SphereImages::new(
+                        r_s,
+                        config.network.epsilon,
+                        config.fluid.viscosity,
+                    )
+                    .map_err(|e| e.to_string())?;
+                    let cfg = LoadedConfig {
+                        config,
+                        source: source.clone(),
+                        dir: dir.clone(),
+                    };
+                    let mut g = swimnet::setup::simulation(cfg, None).map_err(|e| e.to_string())?;
+                    g.dynamics.network.links.intact = ck.intact.clone();
+                    let mut dg = vec![0.0; ck.y.len()];
                     for flow in ["mesh", "sphere"] {
-                        let mut t =
-                            with_setting(&text, &format!("network.contact.body_flow={flow:?}"))?;
-                        t = with_setting(
-                            &t,
-                            &format!("mesh.body_file={:?}", file.display().to_string()),
-                        )?;
-                        let config = Config::from_toml(&t, &source).map_err(|e| e.to_string())?;
-                        let cfg = LoadedConfig {
-                            config,
-                            source: source.clone(),
-                            dir: dir.clone(),
-                        };
-                        let mut g =
-                            swimnet::setup::simulation(cfg, None).map_err(|e| e.to_string())?;
-                        g.dynamics.network.links.intact = ck.intact.clone();
-                        let mut dg = vec![0.0; ck.y.len()];
+                        if flow == "sphere" {
+                            g.dynamics.system.sphere_images = Some(images);
+                        }
                         g.dynamics
                             .eval(ck.t, &ck.y, &mut dg)
                             .map_err(|e| e.to_string())?;

@@ -426,7 +426,7 @@ fn a_config_too_large_for_memory_is_refused_before_allocating() {
     );
     fails_with(
         &["network", &cfg],
-        &["huge.toml", "memory", "network nodes", "GiB"],
+        &["huge.toml", "building this network", "network nodes", "GiB"],
     );
     let cfg = write(d.path(), "mesh.toml", "[mesh]\nbody_vertices = 100000000\n");
     refused_run(d.path(), &cfg, &["mesh.toml", "memory", "swimmer nodes"]);
@@ -442,6 +442,15 @@ fn a_config_too_large_for_memory_is_refused_before_allocating() {
     let out = succeeds(&["mesh", "--vtk", vtk.to_str().unwrap(), &cfg]);
     assert!(!out.contains("memory"), "{out}");
     assert!(vtk.exists());
+    // Nor does `swimnet network` need the swimmer: it describes the lattice beside that body.
+    let out = swimnet(&["network", "--json", &cfg]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["nodes"].as_u64().unwrap() > 0, "{v}");
 }
 
 #[test]

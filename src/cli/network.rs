@@ -22,7 +22,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> swimnet::Result<()> {
     let cfg = LoadedConfig::load(a.config.as_deref())?;
-    swimnet::setup::resources::check(
+    swimnet::setup::resources::check_network(
         &swimnet::setup::resources::Sizes::from_config(&cfg.config),
         &cfg.source,
     )?;

@@ -159,6 +159,22 @@ pub fn check_meshes(sizes: &Sizes, source: &str) -> Result<()> {
     )
 }
 
+/// As `check`, for a command that only builds and writes the network (`swimnet network`):
+/// the run's per-node and per-link terms, none of the swimmer's or the integrator's.
+pub fn check_network(sizes: &Sizes, source: &str) -> Result<()> {
+    let counts = format!(
+        "{:.0} network nodes, {:.0} links",
+        sizes.network_nodes, sizes.links
+    );
+    refuse_beyond(
+        400.0 * sizes.network_nodes + 120.0 * sizes.links,
+        source,
+        "building this network",
+        &counts,
+        "network.nodes",
+    )
+}
+
 fn refuse_beyond(need: f64, source: &str, what: &str, counts: &str, coarsen: &str) -> Result<()> {
     let have = available_bytes().unwrap_or(1024f64.powi(4));
     if need.is_finite() && need <= have {
