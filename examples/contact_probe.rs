@@ -4,6 +4,7 @@
 //! ```text
 //! cargo run --release --example contact_probe -- RUN_DIR radial NODES [STEP_UM]
 //! cargo run --release --example contact_probe -- RUN_DIR turn NODES [POINTS]
+//! cargo run --release --example contact_probe -- RUN_DIR velocity NODES
 //! cargo run --release --example contact_probe -- RUN_DIR graded NODES H_MIN,...
 //! ```
 //!
@@ -16,6 +17,11 @@
 //! mesh, which SPEC §7 fixes to it — is turned about the body's axis by φ ∈ [0, 2π) (the phase
 //! θ_F moved by φ), everything else held: for the sphere the model means, only the
 //! flagellum's low harmonics in φ would show; the body mesh's elements add high ones.
+//!
+//! `velocity`: the first row of `graded` alone — each node's velocity relative to the body and
+//! the body's, with the checkpoint's config as changed by `KEY=VALUE` (e.g.
+//! `mesh.body_vertices=1000 network.contact.body_flow='"mesh"'`: a uniform mesh's right-hand
+//! side at the state of a run with the images).
 //!
 //! `graded`: for each node, its velocity relative to the body (radial ṙ and the tangential
 //! part) and the body's, with the checkpoint's config as it is (the reference, e.g.
@@ -45,6 +51,7 @@ use swimnet::sweep::grid::set_path;
 
 const USAGE: &str = "usage: contact_probe RUN_DIR radial NODES [STEP_UM] [KEY=VALUE ...] | \
                      RUN_DIR turn NODES [POINTS] [KEY=VALUE ...] | \
+                     RUN_DIR velocity NODES [KEY=VALUE ...] | \
                      RUN_DIR graded NODES H_MIN,... [fine=F] [growth=G] [h_max=H] [KEY=VALUE ...]";
 
 /// The config text with `KEY=VALUE` set (a dotted key, a TOML value).
@@ -228,10 +235,15 @@ fn probe() -> Result<(), String> {
                 writeln!(out, ",{:.12e},{:.12e},{:.12e}", u.x, u.y, u.z).map_err(io)?;
             }
         }
-        "graded" => {
-            let h_mins = extra
-                .ok_or(format!("graded needs H_MIN values\n{USAGE}"))?
+        "graded" | "velocity" => {
+            let h_mins = match (args[1].as_str(), extra) {
+                ("velocity", None) => "",
+                ("velocity", Some(_)) => return Err(format!("velocity takes no H_MIN\n{USAGE}")),
+                (_, h) => h.ok_or(format!("graded needs H_MIN values\n{USAGE}"))?,
+            };
+            let h_mins = h_mins
                 .split(',')
+                .filter(|v| !v.is_empty())
                 .map(|v| {
                     v.trim()
                         .parse::<f64>()
@@ -333,7 +345,7 @@ fn probe() -> Result<(), String> {
         }
         other => {
             return Err(format!(
-                "mode {other:?}: expected radial, turn or graded\n{USAGE}"
+                "mode {other:?}: expected radial, turn, velocity or graded\n{USAGE}"
             ))
         }
     }
