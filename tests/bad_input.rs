@@ -428,8 +428,38 @@ fn a_config_too_large_for_memory_is_refused_before_allocating() {
         &["network", &cfg],
         &["huge.toml", "building this network", "network nodes", "GiB"],
     );
+    // The free swimmer's solve needs none of that network.
+    let cfg = write(
+        d.path(),
+        "huge_net.toml",
+        &TINY.replace(
+            "[network]\nenabled = false",
+            "[network]\nnodes = [100000, 100000, 100000]",
+        ),
+    );
+    refused_run(
+        d.path(),
+        &cfg,
+        &["huge_net.toml", "this run needs", "memory"],
+    );
+    let out = swimnet(&["newtonian", "--json", &cfg]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["speed_um_s"].as_f64().unwrap() > 0.0, "{v}");
     let cfg = write(d.path(), "mesh.toml", "[mesh]\nbody_vertices = 100000000\n");
     refused_run(d.path(), &cfg, &["mesh.toml", "memory", "swimmer nodes"]);
+    fails_with(
+        &["newtonian", &cfg],
+        &[
+            "mesh.toml",
+            "the free swimmer's solve needs",
+            "swimmer nodes",
+        ],
+    );
     let vtk = d.path().join("m.vtk");
     fails_with(
         &["mesh", "--vtk", vtk.to_str().unwrap(), &cfg],

@@ -16,7 +16,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> swimnet::Result<()> {
     let cfg = LoadedConfig::load(a.config.as_deref())?;
-    swimnet::setup::resources::check(
+    swimnet::setup::resources::check_swimmer(
         &swimnet::setup::resources::Sizes::from_config(&cfg.config),
         &cfg.source,
     )?;

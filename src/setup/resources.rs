@@ -159,6 +159,30 @@ pub fn check_meshes(sizes: &Sizes, source: &str) -> Result<()> {
     )
 }
 
+/// As `check`, for a command that solves the free swimmer alone (`swimnet newtonian`): the
+/// swimmer's dense blocks and per-node terms, none of the network's.
+pub fn check_swimmer(sizes: &Sizes, source: &str) -> Result<()> {
+    let swimmer = Sizes {
+        network_nodes: 0.0,
+        links: 0.0,
+        anchors: 0.0,
+        fmm_order: None,
+        ..*sizes
+    };
+    let counts = format!(
+        "{:.0} swimmer nodes: a dense swimmer block of order {:.0}",
+        sizes.swimmer_nodes,
+        3.0 * sizes.swimmer_nodes + 7.0
+    );
+    refuse_beyond(
+        swimmer.bytes(),
+        source,
+        "the free swimmer's solve",
+        &counts,
+        "mesh.*",
+    )
+}
+
 /// As `check`, for a command that only builds and writes the network (`swimnet network`):
 /// the run's per-node and per-link terms, none of the swimmer's or the integrator's.
 pub fn check_network(sizes: &Sizes, source: &str) -> Result<()> {
