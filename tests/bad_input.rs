@@ -409,6 +409,17 @@ fn refused_run(dir: &std::path::Path, cfg: &str, needles: &[&str]) {
     assert!(!out.exists(), "a refused run leaves nothing behind");
 }
 
+/// The JSON a successful `swimnet ARGS` prints.
+fn json_of(args: &[&str]) -> serde_json::Value {
+    let out = swimnet(args);
+    assert!(
+        out.status.success(),
+        "args {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 fn succeeds(args: &[&str]) -> String {
     let out = swimnet(args);
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
@@ -442,13 +453,7 @@ fn a_config_too_large_for_memory_is_refused_before_allocating() {
         &cfg,
         &["huge_net.toml", "this run needs", "memory"],
     );
-    let out = swimnet(&["newtonian", "--json", &cfg]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = json_of(&["newtonian", "--json", &cfg]);
     assert!(v["speed_um_s"].as_f64().unwrap() > 0.0, "{v}");
     let cfg = write(d.path(), "mesh.toml", "[mesh]\nbody_vertices = 100000000\n");
     refused_run(d.path(), &cfg, &["mesh.toml", "memory", "swimmer nodes"]);
@@ -473,13 +478,7 @@ fn a_config_too_large_for_memory_is_refused_before_allocating() {
     assert!(!out.contains("memory"), "{out}");
     assert!(vtk.exists());
     // Nor does `swimnet network` need the swimmer: it describes the lattice beside that body.
-    let out = swimnet(&["network", "--json", &cfg]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = json_of(&["network", "--json", &cfg]);
     assert!(v["nodes"].as_u64().unwrap() > 0, "{v}");
 }
 
@@ -597,13 +596,7 @@ fn csv_with_a_byte_order_mark_and_crlf_reads() {
         &nodes,
         "\u{feff}i,j,stiffness,viscosity\r\n1,2,25,inf\r\n2,3,25,inf\r\n",
     );
-    let out = swimnet(&["network", &cfg, "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = json_of(&["network", &cfg, "--json"]);
     assert_eq!(
         (v["nodes"].as_u64(), v["links"].as_u64()),
         (Some(3), Some(2))
@@ -709,13 +702,7 @@ fn odd_but_valid_uses_keep_working() {
         "id,x,y,z,anchored\n1,3,0,0,0\n2,4,0,0,0\n",
         "i,j,stiffness,viscosity\n1,2,25,inf\n",
     );
-    let out = swimnet(&["network", &cfg, "--json"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = json_of(&["network", &cfg, "--json"]);
     assert_eq!(v["anchors"].as_u64(), Some(0));
 }
 
