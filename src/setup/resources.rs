@@ -86,9 +86,25 @@ impl Sizes {
         16.0 * 8.0 * (316.0 * k * k + n3 * k) + 800.0 * (self.network_nodes + self.swimmer_nodes)
     }
 
+    /// The run's per-swimmer-node term (20 kB a node): all that building and writing the
+    /// meshes holds.
+    pub fn mesh_bytes(&self) -> f64 {
+        2.0e4 * self.swimmer_nodes
+    }
+
+    /// The free swimmer's solve: the five dense copies of its block and the meshes.
+    pub fn swimmer_bytes(&self) -> f64 {
+        let swimmer = 3.0 * self.swimmer_nodes + 7.0;
+        8.0 * 5.0 * swimmer * swimmer + self.mesh_bytes()
+    }
+
+    /// The network itself: its nodes and links, without the integrator's state.
+    pub fn network_bytes(&self) -> f64 {
+        400.0 * self.network_nodes + 120.0 * self.links
+    }
+
     /// Bytes the run will hold at its peak.
     pub fn bytes(&self) -> f64 {
-        let swimmer = 3.0 * self.swimmer_nodes + 7.0;
         let anchors = 3.0 * self.anchors;
         let dense_anchors = if self.anchor_solver.is_dense(self.anchors as usize) {
             2.0 * anchors * anchors
@@ -96,16 +112,14 @@ impl Sizes {
             0.0
         };
         let state = 3.0 * self.network_nodes + self.links;
-        8.0 * (5.0 * swimmer * swimmer + dense_anchors)
-            + 400.0 * self.network_nodes
-            + 120.0 * self.links
+        self.swimmer_bytes()
+            + 8.0 * dense_anchors
+            + self.network_bytes()
             + 8.0 * 12.0 * state
-            + 2.0e4 * self.swimmer_nodes
             + self.fmm_bytes()
     }
 }
 
-/// Memory the system says is available (`MemAvailable` of /proc/meminfo), where it says so.
 /// The FMM's order if a config's network sums may go through it: `run.sums = "fmm"`, or
 /// "auto" with a network past the crossover.
 pub fn fmm_order(c: &Config, nodes: f64) -> Option<usize> {
@@ -118,6 +132,7 @@ pub fn fmm_order(c: &Config, nodes: f64) -> Option<usize> {
     through.then(|| crate::fmm::FmmParams::for_tolerance(c.run.fmm_tolerance).order)
 }
 
+/// Memory the system says is available (`MemAvailable` of /proc/meminfo), where it says so.
 pub fn available_bytes() -> Option<f64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
     let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
@@ -151,7 +166,7 @@ pub fn check(sizes: &Sizes, source: &str) -> Result<()> {
 pub fn check_meshes(sizes: &Sizes, source: &str) -> Result<()> {
     let counts = format!("{:.0} swimmer nodes", sizes.swimmer_nodes);
     refuse_beyond(
-        2.0e4 * sizes.swimmer_nodes,
+        sizes.mesh_bytes(),
         source,
         "writing these meshes",
         &counts,
@@ -162,20 +177,13 @@ pub fn check_meshes(sizes: &Sizes, source: &str) -> Result<()> {
 /// As `check`, for a command that solves the free swimmer alone (`swimnet newtonian`): the
 /// swimmer's dense blocks and per-node terms, none of the network's.
 pub fn check_swimmer(sizes: &Sizes, source: &str) -> Result<()> {
-    let swimmer = Sizes {
-        network_nodes: 0.0,
-        links: 0.0,
-        anchors: 0.0,
-        fmm_order: None,
-        ..*sizes
-    };
     let counts = format!(
         "{:.0} swimmer nodes: a dense swimmer block of order {:.0}",
         sizes.swimmer_nodes,
         3.0 * sizes.swimmer_nodes + 7.0
     );
     refuse_beyond(
-        swimmer.bytes(),
+        sizes.swimmer_bytes(),
         source,
         "the free swimmer's solve",
         &counts,
@@ -191,7 +199,7 @@ pub fn check_network(sizes: &Sizes, source: &str) -> Result<()> {
         sizes.network_nodes, sizes.links
     );
     refuse_beyond(
-        400.0 * sizes.network_nodes + 120.0 * sizes.links,
+        sizes.network_bytes(),
         source,
         "building this network",
         &counts,
